@@ -8,6 +8,7 @@
 pub mod api;
 pub mod error;
 pub mod store;
+pub mod web;
 pub mod worker;
 
 use std::collections::HashMap;

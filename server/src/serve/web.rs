@@ -1,0 +1,168 @@
+//! The dashboard at `/`: the files of `web/dist/` (made by `scripts/web-build`), embedded
+//! in the binary by rust-embed, so the one binary serves the page wherever it runs.
+//!
+//! A clone where `web/dist/` was never built still compiles; `/` then answers an HTML
+//! page saying how to build the dashboard. The files sit flat in `web/dist/`, so only
+//! `/` and `/{file}` are routed here: every deeper path, `/api/...` included, falls through
+//! to the API's JSON 404.
+//!
+//! With `SEALDEM_WEB_DIR` set, the files are read from that folder at each request instead
+//! (for working on the page without rebuilding the binary).
+
+use axum::Router;
+use axum::extract::Path;
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+
+use super::AppState;
+use super::error::ApiError;
+
+#[derive(rust_embed::Embed)]
+#[folder = "../web/dist/"]
+#[allow_missing = true]
+struct Dist;
+
+/// The dashboard's routes (merged into the API router).
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/", get(index))
+        .route("/{file}", get(file))
+}
+
+/// Where the page may load from: only this server (uPlot's styles are set through the
+/// CSSOM, which `style-src` does not restrict); WebSockets back to the same host.
+const CSP: &str = "default-src 'self'; img-src 'self' data:; connect-src 'self'; \
+                   frame-ancestors 'none'; base-uri 'none'; form-action 'none'";
+
+const NOT_BUILT: &str = "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+<title>sealdem: dashboard not built</title></head><body>\
+<h1>Dashboard not built</h1>\
+<p>This sealdem binary was compiled without the dashboard's files: run \
+<code>scripts/web-build</code>, then build the binary again (<code>scripts/run</code> does both).</p>\
+<p>The HTTP API is served as usual under <a href=\"/api/health\">/api/</a>.</p>\
+</body></html>\n";
+
+async fn index(headers: HeaderMap) -> Response {
+    match serve("index.html", &headers) {
+        Some(r) => r,
+        None => (
+            StatusCode::SERVICE_UNAVAILABLE,
+            [
+                (header::CONTENT_TYPE, "text/html; charset=utf-8"),
+                (header::CACHE_CONTROL, "no-store"),
+            ],
+            NOT_BUILT,
+        )
+            .into_response(),
+    }
+}
+
+async fn file(Path(name): Path<String>, headers: HeaderMap) -> Response {
+    let found = if plain_name(&name) {
+        serve(&name, &headers)
+    } else {
+        None
+    };
+    found.unwrap_or_else(|| {
+        ApiError::NotFound(format!("no such endpoint or dashboard file: /{name}")).into_response()
+    })
+}
+
+/// A file name as the build writes them: letters, digits, `.`, `-`, `_`, not starting with
+/// a dot (so a decoded `..%2F` never leaves the folder).
+fn plain_name(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('.')
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'-' | b'_'))
+}
+
+/// The bytes of dashboard file `name`, from `SEALDEM_WEB_DIR` if set, else embedded.
+fn contents(name: &str) -> Option<Vec<u8>> {
+    match std::env::var_os("SEALDEM_WEB_DIR") {
+        Some(dir) => std::fs::read(std::path::Path::new(&dir).join(name)).ok(),
+        None => Dist::get(name).map(|f| f.data.into_owned()),
+    }
+}
+
+/// The file `name` (None if there is none), revalidated by its hash: the names carry no
+/// hash, so browsers must ask again (`no-cache`) and get 304 when nothing changed.
+fn serve(name: &str, headers: &HeaderMap) -> Option<Response> {
+    let data = contents(name)?;
+    let etag = format!("\"{:016x}\"", fnv1a(&data));
+    let mut common = HeaderMap::new();
+    common.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    common.insert(
+        header::ETAG,
+        HeaderValue::from_str(&etag).expect("hex is a valid header value"),
+    );
+    let unchanged = headers
+        .get(header::IF_NONE_MATCH)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.split(',').any(|t| t.trim() == etag));
+    if unchanged {
+        return Some((StatusCode::NOT_MODIFIED, common).into_response());
+    }
+    common.insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_str(content_type(name)).expect("a static type"),
+    );
+    common.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    if name.ends_with(".html") {
+        common.insert(
+            header::CONTENT_SECURITY_POLICY,
+            HeaderValue::from_static(CSP),
+        );
+    }
+    Some((common, data).into_response())
+}
+
+/// 64-bit FNV-1a: an ETag only has to change when the bytes do.
+fn fnv1a(data: &[u8]) -> u64 {
+    data.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// The types of the files the build writes (anything else is served as bytes).
+fn content_type(name: &str) -> &'static str {
+    match name.rsplit_once('.').map(|(_, ext)| ext) {
+        Some("html") => "text/html; charset=utf-8",
+        Some("js" | "mjs") => "text/javascript; charset=utf-8",
+        Some("css") => "text/css; charset=utf-8",
+        Some("svg") => "image/svg+xml",
+        Some("json") => "application/json",
+        Some("png") => "image/png",
+        Some("ico") => "image/x-icon",
+        _ => "application/octet-stream",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn content_types_of_the_built_files() {
+        assert_eq!(content_type("index.html"), "text/html; charset=utf-8");
+        assert_eq!(content_type("app.js"), "text/javascript; charset=utf-8");
+        assert_eq!(content_type("uPlot.min.css"), "text/css; charset=utf-8");
+        assert_eq!(content_type("README"), "application/octet-stream");
+    }
+
+    #[test]
+    fn only_plain_file_names_are_looked_up() {
+        assert!(plain_name("uPlot.min.css"));
+        assert!(plain_name("app.js"));
+        assert!(!plain_name("../Cargo.toml"));
+        assert!(!plain_name(".."));
+        assert!(!plain_name("a/b.js"));
+        assert!(!plain_name(".gitignore"));
+        assert!(!plain_name(""));
+    }
+}
