@@ -53,6 +53,13 @@ pub enum Command {
         sets: Vec<String>,
         #[arg(long)]
         quiet: bool,
+        /// Write no recording.rrd (and stream nothing).
+        #[arg(long)]
+        no_recording: bool,
+        /// Also stream the recording to a Rerun gRPC proxy, e.g. a viewer started with
+        /// `rerun --bind 127.0.0.1 --port 9876`: `--rerun-connect rerun+http://127.0.0.1:9876/proxy`.
+        #[arg(long, value_name = "URL")]
+        rerun_connect: Option<String>,
     },
     /// The paper's analytic estimate (Eq. 1–4) for a design, with η from a calibration.
     Analytic {
@@ -116,6 +123,15 @@ pub enum Command {
         /// A file holding the bearer token that mutating endpoints and the live stream need.
         #[arg(long)]
         token_file: Option<PathBuf>,
+        /// Also host a Rerun gRPC endpoint on the IP of --listen and this port (0: any free
+        /// port; printed as `rerun grpc on rerun+http://IP:PORT/proxy`): every job streams its
+        /// recording there (recording id = job id); `rerun --connect URL` watches them live.
+        #[arg(long, value_name = "PORT")]
+        rerun_grpc_port: Option<u16>,
+        /// What the Rerun gRPC endpoint keeps for viewers that connect late (MiB); beyond it
+        /// the oldest frames are dropped (the job's recording.rrd stays complete).
+        #[arg(long, value_name = "MIB", default_value_t = 1024)]
+        rerun_grpc_memory_mib: u64,
     },
     /// Run the verification suite (Chung & Ooi 2011 and more); exit code 1 if a check fails.
     Validate {
@@ -201,14 +217,20 @@ pub fn main() -> i32 {
             export_stl,
             sets,
             quiet,
+            no_recording,
+            rerun_connect,
         } => crate::run_cmd::run(
             design.as_deref(),
             preset.as_deref(),
-            out.as_deref(),
-            threads,
-            export_stl.as_deref(),
-            &sets,
-            quiet,
+            crate::run_cmd::RunFlags {
+                out: out.as_deref(),
+                threads,
+                export: export_stl.as_deref(),
+                sets: &sets,
+                quiet,
+                no_recording,
+                rerun_connect,
+            },
         ),
         Command::Presets { name } => presets(name.as_deref()),
         Command::Serve {
@@ -218,6 +240,8 @@ pub fn main() -> i32 {
             threads_per_job,
             queue_limit,
             token_file,
+            rerun_grpc_port,
+            rerun_grpc_memory_mib,
         } => crate::serve::Config::new(
             listen,
             data,
@@ -226,6 +250,10 @@ pub fn main() -> i32 {
             queue_limit,
             token_file.as_deref(),
         )
+        .and_then(|c| {
+            c.with_rerun_grpc(rerun_grpc_port)
+                .with_rerun_grpc_memory_limit(rerun_grpc_memory_mib.saturating_mul(1 << 20))
+        })
         .and_then(crate::serve::serve),
         Command::Analytic {
             design,

@@ -131,6 +131,26 @@ pub fn new_file_recording(job_id: &str, path: &Path) -> anyhow::Result<Recording
     Ok(configure(rec))
 }
 
+/// Creates the recording stream of a job: the `.rrd` file at `path` (as
+/// [`new_file_recording`]) and, with `grpc_url` (`rerun+http://HOST:PORT/proxy`), a gRPC
+/// client sink to that Rerun proxy as well, so that a connected viewer sees the job live.
+/// Nothing is dropped for the gRPC sink: a proxy that falls behind slows the run down.
+pub fn new_job_recording(
+    job_id: &str,
+    path: &Path,
+    grpc_url: Option<&str>,
+) -> anyhow::Result<RecordingStream> {
+    let Some(url) = grpc_url else {
+        return new_file_recording(job_id, path);
+    };
+    let uri: rerun::external::re_uri::ProxyUri = url.parse().with_context(|| {
+        format!("{url:?} is not a Rerun gRPC proxy URL (rerun+http://HOST:PORT/proxy)")
+    })?;
+    let file = rerun::sink::FileSink::new(path)
+        .with_context(|| format!("creating Rerun recording {}", path.display()))?;
+    new_recording_with_sinks(job_id, (file, rerun::sink::GrpcSink::new(uri)))
+}
+
 /// Creates a recording stream for a job that keeps everything in memory (tests, or to hand
 /// out bytes); `storage.drain_as_bytes()` gives a complete `.rrd`.
 pub fn new_memory_recording(job_id: &str) -> anyhow::Result<(RecordingStream, MemorySinkStorage)> {

@@ -394,23 +394,40 @@ impl Progress for Bar {
     }
 }
 
+/// Where a run's Rerun recording goes.
+#[derive(Clone, Debug, Default)]
+pub struct RecordingOptions {
+    /// Recording id: the job id in the service, the design name for `sealdem run`.
+    pub recording_id: String,
+    /// Also stream the recording to this Rerun gRPC proxy (`rerun+http://HOST:PORT/proxy`).
+    pub grpc_url: Option<String>,
+    /// No recording at all: neither `recording.rrd` nor a stream (`sealdem run --no-recording`).
+    pub off: bool,
+}
+
 /// Runs the scene as [`run_scene`] does and writes `recording.rrd` beside the job files
-/// (through a temporary name, renamed once the recording is complete).
+/// (through a temporary name, renamed once the recording is complete), and streams the same
+/// recording to `opts.grpc_url` if given.
 #[cfg(feature = "recording")]
 pub fn run_recorded(
     scene: SealScene,
     out: &Path,
     progress: &mut dyn Progress,
+    opts: &RecordingOptions,
 ) -> anyhow::Result<Outcome> {
-    use crate::recording::{SealRecorder, new_file_recording};
+    use crate::recording::{SealRecorder, new_job_recording};
+    if opts.off {
+        return run_scene(scene, out, progress);
+    }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let part = out.join("recording.rrd.part");
-    let rec = new_file_recording(&scene.design.name, &part)?;
+    let rec = new_job_recording(&opts.recording_id, &part, opts.grpc_url.as_deref())?;
     let recorder = SealRecorder::start(rec, &scene)?;
     let mut r = Recorded {
         inner: progress,
         recorder: Some(recorder),
         error: None,
+        grpc_url: opts.grpc_url.clone(),
     };
     let outcome = run_scene(scene, out, &mut r)?;
     if let Some(e) = r.error {
@@ -430,8 +447,14 @@ pub fn run_recorded(
     scene: SealScene,
     out: &Path,
     progress: &mut dyn Progress,
+    opts: &RecordingOptions,
 ) -> anyhow::Result<Outcome> {
-    eprintln!("sealdem: built without the `recording` feature: no recording.rrd");
+    if opts.grpc_url.is_some() {
+        anyhow::bail!("built without the `recording` feature: cannot stream to Rerun");
+    }
+    if !opts.off {
+        eprintln!("sealdem: built without the `recording` feature: no recording.rrd");
+    }
     run_scene(scene, out, progress)
 }
 
@@ -441,6 +464,7 @@ struct Recorded<'a> {
     inner: &'a mut dyn Progress,
     recorder: Option<crate::recording::SealRecorder>,
     error: Option<anyhow::Error>,
+    grpc_url: Option<String>,
 }
 
 #[cfg(feature = "recording")]
@@ -483,7 +507,8 @@ impl Progress for Recorded<'_> {
             v.push((
                 "recording".into(),
                 json!({"file": "recording.rrd", "particle_frames": r.frames, "samples": r.samples,
-                       "parts": r.part_names(), "moving_parts": r.part_names()}),
+                       "parts": r.part_names(), "moving_parts": r.part_names(),
+                       "grpc_url": self.grpc_url}),
             ));
         }
         v
@@ -505,17 +530,40 @@ pub fn export_stl(scene: &SealScene, dir: &Path) -> anyhow::Result<Vec<PathBuf>>
     Ok(out)
 }
 
+/// What `sealdem run` does besides running (its flags other than the design's).
+#[derive(Debug, Default)]
+pub struct RunFlags<'a> {
+    pub out: Option<&'a Path>,
+    pub threads: Option<usize>,
+    pub export: Option<&'a Path>,
+    pub sets: &'a [String],
+    pub quiet: bool,
+    /// `--no-recording`: no `recording.rrd`.
+    pub no_recording: bool,
+    /// `--rerun-connect URL`: also stream the recording to a Rerun gRPC proxy.
+    pub rerun_connect: Option<String>,
+}
+
 /// The `sealdem run` command.
-pub fn run(
-    file: Option<&Path>,
-    preset: Option<&str>,
-    out: Option<&Path>,
-    threads: Option<usize>,
-    export: Option<&Path>,
-    sets: &[String],
-    quiet: bool,
-) -> anyhow::Result<i32> {
+pub fn run(file: Option<&Path>, preset: Option<&str>, flags: RunFlags) -> anyhow::Result<i32> {
+    let RunFlags {
+        out,
+        threads,
+        export,
+        sets,
+        quiet,
+        no_recording,
+        rerun_connect,
+    } = flags;
+    if no_recording && rerun_connect.is_some() {
+        anyhow::bail!("--rerun-connect: not with --no-recording");
+    }
     let design = apply_overrides(load_design(file, preset)?, sets)?;
+    let recording = RecordingOptions {
+        recording_id: design.name.clone(),
+        grpc_url: rerun_connect,
+        off: no_recording,
+    };
     let out = out
         .map(|p| p.to_path_buf())
         .unwrap_or_else(|| PathBuf::from("out").join(&design.name));
@@ -561,7 +609,7 @@ pub fn run(
             plain: !quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr()),
             next_line: 0.1,
         };
-        let o = run_recorded(scene, &out, &mut p)?;
+        let o = run_recorded(scene, &out, &mut p, &recording)?;
         p.bar.finish_and_clear();
         if !quiet {
             eprintln!("{}: {} ({})", design.name, o.status, out.display());

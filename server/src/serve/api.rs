@@ -112,6 +112,8 @@ async fn health(State(state): State<AppState>) -> Result<Json<Value>, ApiError> 
         "threads_per_job": state.config.threads_per_job,
         "queue_limit": state.config.queue_limit,
         "jobs": jobs,
+        // `rerun --connect URL` shows the jobs as they run; null without --rerun-grpc-port.
+        "rerun_grpc_url": state.rerun_grpc_url(),
     })))
 }
 

@@ -7,6 +7,8 @@
 
 pub mod api;
 pub mod error;
+#[cfg(feature = "recording")]
+pub mod rerun_grpc;
 pub mod store;
 pub mod web;
 pub mod worker;
@@ -38,7 +40,15 @@ pub struct Config {
     pub queue_limit: usize,
     /// Bearer token that mutating endpoints and the live stream require, if set.
     pub token: Option<String>,
+    /// Port of the Rerun gRPC endpoint on the IP of `listen` (0: any free port); `None`: no
+    /// endpoint, jobs write only their `recording.rrd`.
+    pub rerun_grpc_port: Option<u16>,
+    /// What the Rerun gRPC endpoint keeps for viewers that connect late, bytes.
+    pub rerun_grpc_memory_limit: u64,
 }
+
+/// Default of [`Config::rerun_grpc_memory_limit`]: 1 GiB, as Rerun's own server.
+pub const RERUN_GRPC_MEMORY_LIMIT: u64 = 1 << 30;
 
 impl Config {
     /// Checks the numbers and reads the token file (trimmed; must not be empty).
@@ -77,7 +87,25 @@ impl Config {
             threads_per_job,
             queue_limit,
             token,
+            rerun_grpc_port: None,
+            rerun_grpc_memory_limit: RERUN_GRPC_MEMORY_LIMIT,
         })
+    }
+
+    /// Also hosts a Rerun gRPC endpoint on the IP of `listen` and `port` (0: any free port);
+    /// every job then streams its recording there too.
+    pub fn with_rerun_grpc(mut self, port: Option<u16>) -> Config {
+        self.rerun_grpc_port = port;
+        self
+    }
+
+    /// The most the Rerun gRPC endpoint keeps for late viewers (bytes; at least 1 MiB).
+    pub fn with_rerun_grpc_memory_limit(mut self, bytes: u64) -> anyhow::Result<Config> {
+        if bytes < 1 << 20 {
+            anyhow::bail!("--rerun-grpc-memory-mib: must be at least 1");
+        }
+        self.rerun_grpc_memory_limit = bytes;
+        Ok(self)
     }
 }
 
@@ -177,6 +205,17 @@ pub struct Shared {
     pub hub: Hub,
     pub wake: Wake,
     pub stop: AtomicBool,
+    /// The Rerun gRPC endpoint, once bound.
+    pub rerun_grpc: Option<RerunEndpoint>,
+}
+
+/// Where the Rerun gRPC endpoint listens.
+#[derive(Clone, Debug)]
+pub struct RerunEndpoint {
+    /// What a viewer connects to: `rerun+http://IP:PORT/proxy` with the bound address.
+    pub viewer_url: String,
+    /// What the jobs stream to (loopback when the endpoint is bound on every interface).
+    pub client_url: String,
 }
 
 pub type AppState = Arc<Shared>;
@@ -186,10 +225,17 @@ impl Shared {
     pub fn job_dir(&self, id: &str) -> PathBuf {
         self.config.data.join("jobs").join(id)
     }
+
+    /// The viewer URL of the Rerun gRPC endpoint, if the server hosts one.
+    pub fn rerun_grpc_url(&self) -> Option<&str> {
+        self.rerun_grpc.as_ref().map(|e| e.viewer_url.as_str())
+    }
 }
 
 pub struct Application {
     listener: tokio::net::TcpListener,
+    #[cfg(feature = "recording")]
+    rerun_grpc: Option<rerun_grpc::RerunGrpc>,
     state: AppState,
 }
 
@@ -217,14 +263,44 @@ impl Application {
         let listener = tokio::net::TcpListener::bind(config.listen)
             .await
             .with_context(|| format!("--listen: cannot bind {}", config.listen))?;
+        // Rerun's endpoint on the same IP: never a default of Rerun's (0.0.0.0).
+        #[cfg(feature = "recording")]
+        let rerun_grpc = match config.rerun_grpc_port {
+            None => None,
+            Some(port) => Some(
+                rerun_grpc::RerunGrpc::bind(
+                    SocketAddr::new(config.listen.ip(), port),
+                    config.rerun_grpc_memory_limit,
+                )
+                .await?,
+            ),
+        };
+        #[cfg(feature = "recording")]
+        let endpoint = rerun_grpc.as_ref().map(|g| RerunEndpoint {
+            viewer_url: rerun_grpc::proxy_url(g.local_addr()),
+            client_url: rerun_grpc::proxy_url(g.client_addr()),
+        });
+        #[cfg(not(feature = "recording"))]
+        let endpoint = match config.rerun_grpc_port {
+            None => None,
+            Some(_) => anyhow::bail!(
+                "--rerun-grpc-port: this sealdem was built without the `recording` feature"
+            ),
+        };
         let state = Arc::new(Shared {
             config,
             store,
             hub,
             wake: Wake::default(),
             stop: AtomicBool::new(false),
+            rerun_grpc: endpoint,
         });
-        Ok(Application { listener, state })
+        Ok(Application {
+            listener,
+            #[cfg(feature = "recording")]
+            rerun_grpc,
+            state,
+        })
     }
 
     pub fn local_addr(&self) -> anyhow::Result<SocketAddr> {
@@ -238,12 +314,32 @@ impl Application {
     /// Starts the workers and serves until Ctrl-C or SIGTERM. Jobs still running then are
     /// left `running` in the store, so the next start runs them again.
     pub async fn run_until_stopped(self) -> anyhow::Result<()> {
+        // The Rerun endpoint serves before any job can stream to it.
+        #[cfg(feature = "recording")]
+        let (grpc_stop, grpc) = match self.rerun_grpc {
+            None => (None, None),
+            Some(g) => {
+                let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+                let task = tokio::spawn(g.serve(async {
+                    let _ = rx.await;
+                }));
+                (Some(tx), Some(task))
+            }
+        };
         let workers = worker::spawn_workers(&self.state)?;
         let app = api::router(self.state.clone());
         let r = axum::serve(self.listener, app)
             .with_graceful_shutdown(shutdown_signal())
             .await;
         self.state.stop.store(true, Ordering::SeqCst);
+        #[cfg(feature = "recording")]
+        if let (Some(tx), Some(task)) = (grpc_stop, grpc) {
+            // Connected viewers hold their streams open: give them a moment, then stop.
+            let _ = tx.send(());
+            if let Ok(Ok(Err(e))) = tokio::time::timeout(Duration::from_secs(1), task).await {
+                tracing::warn!(error = format!("{e:#}"), "the Rerun gRPC endpoint failed");
+            }
+        }
         self.state.wake.notify();
         tracing::info!(
             workers = workers.len(),
@@ -275,7 +371,8 @@ async fn shutdown_signal() {
 }
 
 /// The `sealdem serve` command: structured logs on stderr, one line
-/// `listening on http://IP:PORT` on stdout once bound.
+/// `listening on http://IP:PORT` on stdout once bound (then, with a Rerun endpoint,
+/// `rerun grpc on rerun+http://IP:PORT/proxy`).
 pub fn serve(config: Config) -> anyhow::Result<i32> {
     let _ = tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
@@ -296,10 +393,16 @@ pub fn serve(config: Config) -> anyhow::Result<i32> {
             use std::io::Write;
             let mut out = std::io::stdout().lock();
             writeln!(out, "listening on http://{addr}")?;
+            if let Some(url) = app.state.rerun_grpc_url() {
+                writeln!(out, "rerun grpc on {url}")?;
+            }
             out.flush()?;
         }
         tracing::info!(%addr, workers = app.state.config.workers,
             threads_per_job = app.state.config.threads_per_job, "serving");
+        if let Some(url) = app.state.rerun_grpc_url() {
+            tracing::info!(url, "Rerun gRPC endpoint: rerun --connect {url}");
+        }
         app.run_until_stopped().await
     })?;
     // Workers still in a run are abandoned here; the store marks their jobs for a re-run.

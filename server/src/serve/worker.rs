@@ -1,6 +1,7 @@
 //! Job workers: OS threads (never async tasks), each with its own rayon pool, each a loop
 //! around one [`try_execute_job`] step: claim the oldest queued job, run it with
-//! `run_cmd::run_recorded`, store every sample as it arrives and fan it out to the job's
+//! `run_cmd::run_recorded` (recording.rrd, and the server's Rerun gRPC endpoint if it has
+//! one, recording id = job id), store every sample as it arrives and fan it out to the job's
 //! WebSocket clients, record how it ended.
 
 use std::path::Path;
@@ -14,7 +15,7 @@ use serde_json::json;
 
 use super::store::{Status, StoredSample};
 use super::{AppState, EventKind, LiveJob, Shared};
-use crate::run_cmd::{Progress, run_recorded};
+use crate::run_cmd::{Progress, RecordingOptions, run_recorded};
 
 /// Starts `config.workers` worker threads.
 pub fn spawn_workers(state: &AppState) -> anyhow::Result<Vec<std::thread::JoinHandle<()>>> {
@@ -136,7 +137,13 @@ fn execute(
         next: 0,
         error: None,
     };
-    let outcome = run_recorded(scene, dir, &mut p);
+    // Recording id = job id, in recording.rrd and on the Rerun endpoint alike.
+    let recording = RecordingOptions {
+        recording_id: id.to_string(),
+        grpc_url: state.rerun_grpc.as_ref().map(|e| e.client_url.clone()),
+        off: false,
+    };
+    let outcome = run_recorded(scene, dir, &mut p, &recording);
     if let Some(e) = p.error {
         tracing::error!(
             job = id,
