@@ -147,8 +147,16 @@ impl Server {
         id: &str,
         token: Option<&str>,
     ) -> Result<tungstenite::WebSocket<TcpStream>, tungstenite::Error> {
+        self.live_url(&format!("/api/jobs/{id}/live"), token)
+    }
+
+    fn live_url(
+        &self,
+        path: &str,
+        token: Option<&str>,
+    ) -> Result<tungstenite::WebSocket<TcpStream>, tungstenite::Error> {
         use tungstenite::client::IntoClientRequest;
-        let mut req = format!("ws://127.0.0.1:{}/api/jobs/{id}/live", self.port)
+        let mut req = format!("ws://127.0.0.1:{}{path}", self.port)
             .into_client_request()
             .unwrap();
         if let Some(t) = token {
@@ -431,6 +439,23 @@ fn the_token_guards_mutations_and_the_live_stream_and_the_queue_has_a_limit() {
     let first = ws.read().unwrap();
     assert!(first.is_text(), "{first:?}");
     drop(ws);
+    // A browser's WebSocket cannot send headers: the token may come as ?access_token=.
+    let mut ws = s
+        .live_url(
+            &format!("/api/jobs/{id}/live?access_token=s3cret-token"),
+            None,
+        )
+        .unwrap();
+    assert!(ws.read().unwrap().is_text());
+    drop(ws);
+    match s.live_url(&format!("/api/jobs/{id}/live?access_token=wrong"), None) {
+        Err(tungstenite::Error::Http(r)) => assert_eq!(r.status().as_u16(), 401),
+        Err(e) => panic!("live with a wrong query token: {e}"),
+        Ok(_) => panic!("live with a wrong query token was accepted"),
+    }
+    // ...but only on the WebSocket: a POST with the token in its URL is refused.
+    let (st, _) = s.post("/api/jobs?access_token=s3cret-token", Some(&body), Some(""));
+    assert_eq!(st, 401);
     // One job may wait: the next submissions fill the queue and then get 429.
     let mut refused = None;
     for _ in 0..3 {
@@ -506,4 +531,165 @@ fn jobs_survive_a_killed_server_and_the_interrupted_one_runs_again() {
     assert!(rrd.starts_with(b"RRF2"));
     drop(s);
     let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_sweep_queues_one_job_per_combination_and_shows_their_summaries_side_by_side() {
+    let data = tmpdir("sweep");
+    let s = Server::start(&data.join("data"), &["--queue-limit", "3"]);
+    let body = |vary: Value| {
+        json!({"preset": "quick",
+               "overrides": {"run.duration_s": 0.001, "run.sample_interval_s": 0.0005},
+               "vary": vary})
+    };
+    // Bad values are named by path and index; nothing is queued.
+    let (st, e) = s.post(
+        "/api/sweeps",
+        Some(&body(json!({"run.seed": [1, "two"]}))),
+        None,
+    );
+    assert_eq!(st, 422, "{e}");
+    assert_eq!(e["error"]["fields"][0]["path"], "vary.run.seed[1]", "{e}");
+    // More combinations than the queue holds: refused as a whole.
+    let (st, e) = s.post(
+        "/api/sweeps",
+        Some(&body(
+            json!({"run.seed": [1, 2], "sheath.vibration_hz": [0, 5]}),
+        )),
+        None,
+    );
+    assert_eq!(st, 429, "{e}");
+    assert!(
+        s.get_json("/api/jobs")["jobs"]
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+
+    let (st, v) = s.post(
+        "/api/sweeps",
+        Some(&body(
+            json!({"run.seed": [1, 2], "sheath.vibration_hz": [0]}),
+        )),
+        None,
+    );
+    assert_eq!(st, 202, "{v}");
+    let id = v["id"].as_str().unwrap().to_string();
+    let jobs: Vec<String> = v["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["id"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(jobs.len(), 2, "{v}");
+    for (j, seed) in jobs.iter().zip([1, 2]) {
+        let d = s.wait_job(j, 180, "done", |j| j["status"] == "done");
+        assert_eq!(d["design"]["run"]["seed"], seed, "{d}");
+        assert_eq!(d["design"]["run"]["duration_s"], 0.001, "{d}");
+    }
+    let r = s.get_json(&format!("/api/sweeps/{id}"));
+    assert_eq!(r["counts"]["done"], 2, "{r}");
+    let cols: Vec<&str> = r["table"]["columns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect();
+    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap();
+    let rows = r["table"]["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2, "{r}");
+    for (row, (j, seed)) in rows.iter().zip(jobs.iter().zip([1, 2])) {
+        let job = s.job(j);
+        assert_eq!(row[col("job_id")], json!(j));
+        assert_eq!(row[col("run.seed")], seed);
+        // The table holds each job's own summary values.
+        for k in [
+            "leakage_g",
+            "final_gap_mass_g",
+            "mean_torque_Nm",
+            "particles",
+        ] {
+            assert!(row[col(k)].is_number(), "{k}: {row}");
+            assert_eq!(row[col(k)], job["summary"][k], "{k}");
+        }
+    }
+    let (st, csv) = s.get(&format!("/api/sweeps/{id}?format=csv"));
+    assert_eq!(st, 200);
+    let csv = String::from_utf8(csv).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 3, "{csv}");
+    assert!(
+        lines[0].starts_with("job_id,status,run.seed,sheath.vibration_hz,leakage_g"),
+        "{csv}"
+    );
+    let list = s.get_json("/api/sweeps");
+    assert_eq!(list["sweeps"][0]["id"], json!(id), "{list}");
+    assert_eq!(s.get("/api/sweeps/0123456789abcdef0123456789abcdef").0, 404);
+    drop(s);
+    let _ = std::fs::remove_dir_all(&data);
+}
+
+#[test]
+fn the_openapi_document_lists_every_route_the_server_answers() {
+    let data = tmpdir("openapi");
+    let s = Server::start(&data.join("data"), &[]);
+    let doc = s.get_json("/api/openapi.json");
+    assert!(
+        doc["openapi"].as_str().unwrap().starts_with("3."),
+        "{}",
+        doc["openapi"]
+    );
+    let paths = doc["paths"].as_object().unwrap();
+    let id = "0123456789abcdef0123456789abcdef";
+    let expected = [
+        ("/api/health", "get"),
+        ("/api/presets", "get"),
+        ("/api/analytic", "post"),
+        ("/metrics", "get"),
+        ("/api/jobs", "get"),
+        ("/api/jobs", "post"),
+        ("/api/jobs/{id}", "get"),
+        ("/api/jobs/{id}/series", "get"),
+        ("/api/jobs/{id}/recording.rrd", "get"),
+        ("/api/jobs/{id}/cancel", "post"),
+        ("/api/jobs/{id}/live", "get"),
+        ("/api/sweeps", "get"),
+        ("/api/sweeps", "post"),
+        ("/api/sweeps/{id}", "get"),
+        ("/api/sweeps/{id}/cancel", "post"),
+    ];
+    for (path, method) in expected {
+        let op = &paths
+            .get(path)
+            .unwrap_or_else(|| panic!("{path} is not documented"))[method];
+        assert!(op["responses"].is_object(), "{method} {path}: {op}");
+    }
+    // And every documented operation is served: none answers "no such endpoint".
+    for (path, item) in paths {
+        let url = path.replace("{id}", id);
+        for method in item.as_object().unwrap().keys() {
+            let (status, body) = match method.as_str() {
+                "get" => s.get(&url),
+                "post" => {
+                    let (st, v) = s.post(&url, Some(&json!({})), None);
+                    (st, v.to_string().into_bytes())
+                }
+                m => panic!("{path}: unexpected method {m}"),
+            };
+            let text = String::from_utf8_lossy(&body);
+            assert!(
+                !text.contains("no such endpoint") && status != 405,
+                "{method} {path} is documented but not served: {status} {text}"
+            );
+        }
+    }
+    // Error responses name the one error shape.
+    let schemas = doc["components"]["schemas"].as_object().unwrap();
+    assert!(schemas.contains_key("ErrorBody") && schemas.contains_key("Job"));
+    assert_eq!(
+        doc["components"]["securitySchemes"]["bearer"]["scheme"],
+        "bearer"
+    );
+    drop(s);
+    let _ = std::fs::remove_dir_all(&data);
 }

@@ -13,14 +13,18 @@ use axum::extract::{DefaultBodyLimit, FromRequestParts, Path, Query, State};
 use axum::http::request::Parts;
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
+use axum::routing::get;
 use axum::{Json, Router};
 use sealdem_sim::measure::seal::Sample;
 use sealdem_sim::scene::seal::{Design, presets};
 use serde_json::{Value, json};
 use tokio::sync::broadcast::error::RecvError;
+use utoipa::OpenApi;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 use super::error::ApiError;
+use super::openapi::{AnalyticRequest, ErrorBody, JobSubmission, LiveMessage};
 use super::store::{Job, Status};
 use super::worker::sample_message;
 use super::{AppState, EventKind};
@@ -30,12 +34,16 @@ use crate::run_cmd::override_design;
 pub const BODY_LIMIT: usize = 1024 * 1024;
 
 pub fn router(state: AppState) -> Router {
-    Router::new()
-        .route("/api/health", get(health))
-        .route("/api/presets", get(list_presets))
-        .route("/metrics", get(metrics))
-        .route("/api/analytic", post(analytic_estimate))
-        .merge(jobs_router())
+    let (routes, api) = api_routes().split_for_parts();
+    let doc = std::sync::Arc::new(super::openapi::document(&api));
+    routes
+        .route(
+            "/api/openapi.json",
+            get(move || {
+                let doc = doc.clone();
+                async move { Json(doc.as_ref().clone()) }
+            }),
+        )
         .merge(super::web::router())
         .fallback(|| async { ApiError::NotFound("no such endpoint".into()) })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
@@ -44,14 +52,26 @@ pub fn router(state: AppState) -> Router {
         .with_state(state)
 }
 
-fn jobs_router() -> Router<AppState> {
-    Router::new()
-        .route("/api/jobs", get(list_jobs).post(create_job))
-        .route("/api/jobs/{id}", get(show_job))
-        .route("/api/jobs/{id}/series", get(series))
-        .route("/api/jobs/{id}/recording.rrd", get(recording))
-        .route("/api/jobs/{id}/cancel", post(cancel_job))
-        .route("/api/jobs/{id}/live", get(live))
+/// Every documented route: registered with axum and entered in the OpenAPI document by
+/// the same `routes!` call.
+pub fn api_routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::with_openapi(super::openapi::ApiDoc::openapi())
+        .routes(routes!(health))
+        .routes(routes!(list_presets))
+        .routes(routes!(metrics))
+        .routes(routes!(analytic_estimate))
+        .merge(jobs_router())
+        .merge(super::sweeps::router())
+}
+
+fn jobs_router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(list_jobs, create_job))
+        .routes(routes!(show_job))
+        .routes(routes!(series))
+        .routes(routes!(recording))
+        .routes(routes!(cancel_job))
+        .routes(routes!(live))
 }
 
 /// Proof that the request carries the server's bearer token (or that the server has none).
@@ -64,12 +84,27 @@ impl FromRequestParts<AppState> for Authorized {
         let Some(token) = &state.config.token else {
             return Ok(Authorized);
         };
-        let given = parts
+        let header_token = parts
             .headers
             .get(header::AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.strip_prefix("Bearer "))
             .map(str::trim);
+        // A browser cannot set headers on a WebSocket: the upgrade request may carry the
+        // token as `?access_token=` instead (only there, so it stays out of other URLs).
+        let is_upgrade = parts
+            .headers
+            .get(header::UPGRADE)
+            .and_then(|v| v.to_str().ok())
+            .is_some_and(|v| v.eq_ignore_ascii_case("websocket"));
+        let query_token = if is_upgrade {
+            Query::<std::collections::HashMap<String, String>>::try_from_uri(&parts.uri)
+                .ok()
+                .and_then(|Query(mut q)| q.remove("access_token"))
+        } else {
+            None
+        };
+        let given = header_token.or(query_token.as_deref());
         match given {
             Some(g) if constant_time_eq(g.as_bytes(), token.as_bytes()) => Ok(Authorized),
             _ => Err(ApiError::Unauthorized),
@@ -100,6 +135,8 @@ fn find_job(state: &AppState, id: &str) -> Result<Job, ApiError> {
     state.store.job(id)?.ok_or_else(missing)
 }
 
+#[utoipa::path(get, path = "/api/health", tag = "service",
+    responses((status = 200, description = "`{\"status\": \"ok\", version, workers, threads_per_job, queue_limit, jobs: {STATUS: count}}`", body = Value)))]
 async fn health(State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
     let mut jobs = serde_json::Map::new();
     for (status, n) in state.store.counts()? {
@@ -120,6 +157,8 @@ async fn health(State(state): State<AppState>) -> Result<Json<Value>, ApiError> 
 /// Prometheus text format (version 0.0.4): jobs by status, the queue length, and the
 /// simulation throughput of finished jobs (particle-steps and wall seconds in total, and the
 /// rate of the latest one).
+#[utoipa::path(get, path = "/metrics", tag = "service",
+    responses((status = 200, description = "Prometheus text format 0.0.4", content_type = "text/plain", body = String)))]
 async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError> {
     let counts: std::collections::BTreeMap<String, u64> =
         state.store.counts()?.into_iter().collect();
@@ -176,6 +215,8 @@ async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError> {
         .into_response())
 }
 
+#[utoipa::path(get, path = "/api/presets", tag = "designs",
+    responses((status = 200, description = "`{NAME: design}`: every built-in design in full", body = Value)))]
 async fn list_presets() -> Json<Value> {
     let mut m = serde_json::Map::new();
     for n in presets::NAMES {
@@ -188,7 +229,7 @@ async fn list_presets() -> Json<Value> {
 }
 
 /// A request body, or the error for one too large (413) or unreadable (400).
-fn request_body(body: Result<Bytes, BytesRejection>) -> Result<Bytes, ApiError> {
+pub fn request_body(body: Result<Bytes, BytesRejection>) -> Result<Bytes, ApiError> {
     body.map_err(|r| {
         if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::PayloadTooLarge { limit: BODY_LIMIT }
@@ -205,6 +246,10 @@ const CALIBRATION: &str = include_str!("../../../docs/calibration/calibration.js
 /// `POST /api/analytic`: the Eq. 1–4 estimate for a design (the body of a job submission,
 /// plus optional `eta_kg_s_per_m3` and `inflow_g_per_s`; defaults from the shipped
 /// calibration, which the response reports).
+#[utoipa::path(post, path = "/api/analytic", tag = "designs", request_body = AnalyticRequest,
+    responses(
+        (status = 200, description = "the Eq. 1-4 estimate, with where η and the inflow came from and the calibration's held-out errors", body = Value),
+        (status = 400, body = ErrorBody), (status = 422, description = "a field is invalid; each is named by its path", body = ErrorBody)))]
 async fn analytic_estimate(body: Result<Bytes, BytesRejection>) -> Result<Json<Value>, ApiError> {
     let body = request_body(body)?;
     let mut v: Value = serde_json::from_slice(&body)
@@ -325,6 +370,14 @@ pub fn parse_job_request(body: &[u8]) -> Result<JobRequest, ApiError> {
     Ok(JobRequest { design, preset })
 }
 
+#[utoipa::path(post, path = "/api/jobs", tag = "jobs", request_body = JobSubmission,
+    security(("bearer" = [])),
+    responses(
+        (status = 202, description = "queued; `Location` is the job's URL", body = Job),
+        (status = 400, body = ErrorBody), (status = 401, body = ErrorBody),
+        (status = 413, body = ErrorBody),
+        (status = 422, description = "a field is invalid; each is named by its path", body = ErrorBody),
+        (status = 429, description = "the queue is full", body = ErrorBody)))]
 async fn create_job(
     State(state): State<AppState>,
     _auth: Authorized,
@@ -363,10 +416,15 @@ async fn create_job(
         .into_response())
 }
 
+#[utoipa::path(get, path = "/api/jobs", tag = "jobs",
+    responses((status = 200, description = "`{\"jobs\": [...]}`, newest first, without summaries and designs", body = Value)))]
 async fn list_jobs(State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
     Ok(Json(json!({"jobs": state.store.jobs()?})))
 }
 
+#[utoipa::path(get, path = "/api/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "job id")),
+    responses((status = 200, description = "the job with its summary (when finished) and full design", body = Job),
+              (status = 404, body = ErrorBody)))]
 async fn show_job(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -381,6 +439,11 @@ struct SeriesQuery {
 
 /// The series so far (from the store, so also of a running job): JSON columns, or the
 /// `series.csv` text with `?format=csv`.
+#[utoipa::path(get, path = "/api/jobs/{id}/series", tag = "jobs",
+    params(("id" = String, Path, description = "job id"),
+           ("format" = Option<String>, Query, description = "`json` (default): columns t_s, leakage_g, gap_mass_g, torque_Nm, axial_force_N, ...; `csv`: series.csv")),
+    responses((status = 200, description = "the samples so far (also of a running job)", body = Value),
+              (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 async fn series(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -424,6 +487,9 @@ async fn series(
     }
 }
 
+#[utoipa::path(get, path = "/api/jobs/{id}/recording.rrd", tag = "jobs", params(("id" = String, Path, description = "job id")),
+    responses((status = 200, description = "the job's Rerun recording (open with `rerun FILE`)", content_type = "application/octet-stream", body = Vec<u8>),
+              (status = 404, description = "no such job, or it has no recording yet", body = ErrorBody)))]
 async fn recording(
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -456,29 +522,22 @@ async fn recording(
         .into_response())
 }
 
+#[utoipa::path(post, path = "/api/jobs/{id}/cancel", tag = "jobs", params(("id" = String, Path, description = "job id")),
+    security(("bearer" = [])),
+    responses((status = 202, description = "cancelled (queued) or asked to stop (running)", body = Job),
+              (status = 401, body = ErrorBody), (status = 404, body = ErrorBody),
+              (status = 409, description = "the job has already ended", body = ErrorBody)))]
 async fn cancel_job(
     State(state): State<AppState>,
     _auth: Authorized,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
     let job = find_job(&state, &id)?;
-    {
-        let mut hub = state.hub.lock();
-        if state.store.cancel_queued(&job.id)? {
-            if let Some(live) = hub.remove(&job.id) {
-                live.send(
-                    EventKind::Status(Status::Cancelled),
-                    json!({"type": "status", "id": job.id, "status": "cancelled", "error": null}),
-                );
-            }
-        } else if let Some(live) = hub.get(&job.id) {
-            live.cancel.store(true, Ordering::SeqCst);
-        } else {
-            return Err(ApiError::Conflict(format!(
-                "job '{id}' is {} and cannot be cancelled",
-                job.status.as_str()
-            )));
-        }
+    if !cancel(&state, &job.id)? {
+        return Err(ApiError::Conflict(format!(
+            "job '{id}' is {} and cannot be cancelled",
+            job.status.as_str()
+        )));
     }
     tracing::info!(job = id, "cancel requested");
     let mut job = find_job(&state, &id)?;
@@ -486,9 +545,37 @@ async fn cancel_job(
     Ok((StatusCode::ACCEPTED, Json(job)).into_response())
 }
 
+/// Cancels a queued job at once, or asks a running one to stop; false if the job has
+/// already ended.
+pub fn cancel(state: &AppState, id: &str) -> Result<bool, ApiError> {
+    let mut hub = state.hub.lock();
+    if state.store.cancel_queued(id)? {
+        if let Some(live) = hub.remove(id) {
+            live.send(
+                EventKind::Status(Status::Cancelled),
+                json!({"type": "status", "id": id, "status": "cancelled", "error": null}),
+            );
+        }
+        Ok(true)
+    } else if let Some(live) = hub.get(id) {
+        live.cancel.store(true, Ordering::SeqCst);
+        Ok(true)
+    } else {
+        Ok(false)
+    }
+}
+
 /// The live stream: the samples so far from the store, the current status, then every
 /// event as it happens until the job ends. A client that falls more than
 /// `CLIENT_BUFFER` messages behind is dropped; the worker never waits for it.
+#[utoipa::path(get, path = "/api/jobs/{id}/live", tag = "jobs",
+    description = "WebSocket. JSON text messages: `sample` (every sample so far first, then each as it comes), `status`, `progress`; closed with 1000 when the job ends, 1008 if the client falls more than 1024 messages behind. The token (if the server has one) as `Authorization: Bearer` or, for browsers, `?access_token=`.",
+    params(("id" = String, Path, description = "job id"),
+           ("access_token" = Option<String>, Query, description = "the bearer token, for clients that cannot send headers")),
+    security(("bearer" = [])),
+    responses((status = 101, description = "switching to the WebSocket protocol", body = LiveMessage),
+              (status = 400, description = "not a WebSocket upgrade", body = ErrorBody),
+              (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
 async fn live(
     State(state): State<AppState>,
     _auth: Authorized,

@@ -7,7 +7,8 @@ use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use sealdem_sim::scene::seal::design::FieldError;
-use serde_json::json;
+
+use super::openapi::{ErrorBody, ErrorDetail, FieldMessage};
 
 #[derive(Debug)]
 pub enum ApiError {
@@ -99,15 +100,23 @@ impl IntoResponse for ApiError {
         if let ApiError::Internal(e) = &self {
             tracing::error!(error = format!("{e:#}"), "internal error");
         }
-        let fields: Vec<_> = match &self {
+        let fields = match &self {
             ApiError::Invalid(f) => f
                 .iter()
-                .map(|e| json!({"path": e.path, "message": e.message}))
+                .map(|e| FieldMessage {
+                    path: e.path.clone(),
+                    message: e.message.clone(),
+                })
                 .collect(),
             _ => Vec::new(),
         };
-        let body =
-            json!({"error": {"code": self.code(), "message": self.message(), "fields": fields}});
+        let body = ErrorBody {
+            error: ErrorDetail {
+                code: self.code().into(),
+                message: self.message(),
+                fields,
+            },
+        };
         let mut r = (self.status(), Json(body)).into_response();
         if matches!(self, ApiError::Unauthorized) {
             r.headers_mut().insert(

@@ -7,9 +7,11 @@
 
 pub mod api;
 pub mod error;
+pub mod openapi;
 #[cfg(feature = "recording")]
 pub mod rerun_grpc;
 pub mod store;
+pub mod sweeps;
 pub mod web;
 pub mod worker;
 

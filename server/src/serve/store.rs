@@ -11,7 +11,7 @@ use rusqlite::{Connection, OptionalExtension, params};
 use serde::Serialize;
 
 /// Where a job is in its life.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, utoipa::ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Status {
     Queued,
@@ -48,7 +48,7 @@ impl Status {
 }
 
 /// A job's record as the API shows it.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, utoipa::ToSchema)]
 pub struct Job {
     pub id: String,
     pub status: Status,
@@ -113,7 +113,49 @@ CREATE TABLE IF NOT EXISTS samples (
     csv TEXT NOT NULL,
     PRIMARY KEY (job_id, idx)
 ) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS sweeps (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    name TEXT NOT NULL,
+    request TEXT NOT NULL,
+    vary TEXT NOT NULL,
+    created_at TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS sweep_jobs (
+    sweep_id TEXT NOT NULL,
+    idx INTEGER NOT NULL,
+    job_id TEXT NOT NULL UNIQUE,
+    point TEXT NOT NULL,
+    PRIMARY KEY (sweep_id, idx)
+) WITHOUT ROWID;
 ";
+
+/// A job to queue: its id, name, preset (if it came from one), full design and duration.
+pub struct NewJob<'a> {
+    pub id: &'a str,
+    pub name: &'a str,
+    pub preset: Option<&'a str>,
+    pub design: &'a serde_json::Value,
+    pub duration_s: f64,
+}
+
+/// A sweep as stored: the request it was made from, the varied paths with their values,
+/// and its jobs in order with the point (path → value) each one runs.
+#[derive(Clone, Debug, Serialize)]
+pub struct Sweep {
+    pub id: String,
+    pub name: String,
+    pub created_at: String,
+    pub request: serde_json::Value,
+    pub vary: serde_json::Value,
+    pub jobs: Vec<SweepPoint>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepPoint {
+    pub job_id: String,
+    pub point: serde_json::Value,
+}
 
 /// The note a job gets when the server died while it ran and it is queued again.
 pub const RERUN_NOTE: &str = "re-run after an interrupted attempt";
@@ -157,22 +199,108 @@ impl Store {
     ) -> anyhow::Result<Option<Job>> {
         let mut conn = self.conn();
         let tx = conn.transaction()?;
-        let queued: i64 = tx.query_row(
-            "SELECT COUNT(*) FROM jobs WHERE status = 'queued'",
-            [],
-            |r| r.get(0),
-        )?;
-        if queued as usize >= queue_limit {
+        if queued_count(&tx)? >= queue_limit {
             return Ok(None);
         }
-        tx.execute(
-            "INSERT INTO jobs (id, status, name, preset, design, duration_s, created_at)
-             VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6)",
-            params![id, name, preset, design.to_string(), duration_s, now()],
-        )?;
+        let job = NewJob {
+            id,
+            name,
+            preset,
+            design,
+            duration_s,
+        };
+        insert_job_row(&tx, &job)?;
         let job = load_job(&tx, id)?;
         tx.commit()?;
         Ok(job)
+    }
+
+    /// Inserts a sweep and all its jobs (queued), or nothing when they would not all fit
+    /// under `queue_limit`; returns whether it was inserted.
+    pub fn insert_sweep(
+        &self,
+        sweep: &Sweep,
+        jobs: &[NewJob<'_>],
+        queue_limit: usize,
+    ) -> anyhow::Result<bool> {
+        let mut conn = self.conn();
+        let tx = conn.transaction()?;
+        if queued_count(&tx)? + jobs.len() > queue_limit {
+            return Ok(false);
+        }
+        tx.execute(
+            "INSERT INTO sweeps (id, name, request, vary, created_at) VALUES (?1, ?2, ?3, ?4, ?5)",
+            params![
+                sweep.id,
+                sweep.name,
+                sweep.request.to_string(),
+                sweep.vary.to_string(),
+                sweep.created_at
+            ],
+        )?;
+        for (i, (job, point)) in jobs.iter().zip(&sweep.jobs).enumerate() {
+            insert_job_row(&tx, job)?;
+            tx.execute(
+                "INSERT INTO sweep_jobs (sweep_id, idx, job_id, point) VALUES (?1, ?2, ?3, ?4)",
+                params![sweep.id, i as i64, job.id, point.point.to_string()],
+            )?;
+        }
+        tx.commit()?;
+        Ok(true)
+    }
+
+    /// One sweep with its jobs in order; `None` if there is no such sweep.
+    pub fn sweep(&self, id: &str) -> anyhow::Result<Option<Sweep>> {
+        let conn = self.conn();
+        let row = conn
+            .query_row(
+                "SELECT id, name, request, vary, created_at FROM sweeps WHERE id = ?1",
+                params![id],
+                |r| {
+                    Ok((
+                        r.get::<_, String>(0)?,
+                        r.get::<_, String>(1)?,
+                        r.get::<_, String>(2)?,
+                        r.get::<_, String>(3)?,
+                        r.get::<_, String>(4)?,
+                    ))
+                },
+            )
+            .optional()?;
+        let Some((id, name, request, vary, created_at)) = row else {
+            return Ok(None);
+        };
+        let mut st =
+            conn.prepare("SELECT job_id, point FROM sweep_jobs WHERE sweep_id = ?1 ORDER BY idx")?;
+        let rows = st.query_map(params![id], |r| {
+            Ok((r.get::<_, String>(0)?, r.get::<_, String>(1)?))
+        })?;
+        let mut jobs = Vec::new();
+        for r in rows {
+            let (job_id, point) = r?;
+            jobs.push(SweepPoint {
+                job_id,
+                point: serde_json::from_str(&point)?,
+            });
+        }
+        Ok(Some(Sweep {
+            id,
+            name,
+            created_at,
+            request: serde_json::from_str(&request)?,
+            vary: serde_json::from_str(&vary)?,
+            jobs,
+        }))
+    }
+
+    /// Ids of every sweep, newest first.
+    pub fn sweep_ids(&self) -> anyhow::Result<Vec<String>> {
+        let conn = self.conn();
+        let mut st = conn.prepare("SELECT id FROM sweeps ORDER BY seq DESC")?;
+        let ids = st
+            .query_map([], |r| r.get(0))?
+            .collect::<Result<Vec<String>, _>>()?;
+        Ok(ids)
     }
 
     /// Jobs the server was running when it died go back to the queue, with a note, their
@@ -344,6 +472,31 @@ impl Store {
         }
         Ok(out)
     }
+}
+
+fn queued_count(conn: &Connection) -> anyhow::Result<usize> {
+    let n: i64 = conn.query_row(
+        "SELECT COUNT(*) FROM jobs WHERE status = 'queued'",
+        [],
+        |r| r.get(0),
+    )?;
+    Ok(n as usize)
+}
+
+fn insert_job_row(conn: &Connection, job: &NewJob<'_>) -> anyhow::Result<()> {
+    conn.execute(
+        "INSERT INTO jobs (id, status, name, preset, design, duration_s, created_at)
+         VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6)",
+        params![
+            job.id,
+            job.name,
+            job.preset,
+            job.design.to_string(),
+            job.duration_s,
+            now()
+        ],
+    )?;
+    Ok(())
 }
 
 fn load_job(conn: &Connection, id: &str) -> anyhow::Result<Option<Job>> {
