@@ -8,7 +8,9 @@
 //! far more than the per-job buffer of 1024 messages and the kernel's socket buffers
 //! (a few MB on loopback) that a client which never reads fills first.
 //!
-//! Benchmark: `cargo test -p sealdem --release --test live_clients -- --ignored --nocapture`.
+//! Benchmark (the test profile is optimised, opt-level 3):
+//! `cargo test -p sealdem --test live_clients -- --ignored --nocapture`, with
+//! `SEALDEM_LIVE_PIN=1` to give the job's thread a CPU of its own (Linux, `taskset`).
 
 use std::io::{BufRead, BufReader};
 use std::net::TcpStream;
@@ -269,6 +271,55 @@ fn a_client_that_never_reads_is_dropped_while_a_reader_gets_every_sample() {
     let _ = std::fs::remove_dir_all(&data);
 }
 
+/// The job thread of the server (its one rayon thread, `sealdem-job0-0`, runs the
+/// simulation) as a thread id.
+fn job_thread(s: &Server) -> u32 {
+    let pid = s.child.id();
+    let end = Instant::now() + Duration::from_secs(30);
+    loop {
+        // The workers may start just after the server has printed its address.
+        let found = std::fs::read_dir(format!("/proc/{pid}/task"))
+            .unwrap()
+            .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+            .find(|tid| {
+                std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/comm"))
+                    .is_ok_and(|c| c.trim() == "sealdem-job0-0")
+            });
+        if let Some(tid) = found {
+            return tid;
+        }
+        assert!(
+            Instant::now() < end,
+            "the server has no thread sealdem-job0-0"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// CPU seconds (user + system) a thread of the server has used (Linux /proc, 100 ticks/s).
+fn thread_cpu_seconds(s: &Server, tid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{}/task/{tid}/stat", s.child.id())).unwrap();
+    // Fields after the parenthesised name: state is field 3, utime 14, stime 15.
+    let rest = &stat[stat.rfind(')').unwrap() + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap();
+    ticks / 100.0
+}
+
+/// `taskset` on one thread or (with `all`) every thread of a process.
+fn pin(id: u32, cpus: &str, all: bool) {
+    let mut c = Command::new("taskset");
+    if all {
+        c.arg("-a");
+    }
+    let st = c
+        .args(["-p", "-c", cpus, &id.to_string()])
+        .stdout(Stdio::null())
+        .status()
+        .expect("taskset");
+    assert!(st.success(), "taskset -c {cpus} {id}");
+}
+
 /// One run of the benchmark: the job's summary and what each client saw.
 fn run_with_clients(s: &Server, job: &Value, clients: usize) -> (Value, Vec<Stream>) {
     let id = s.submit(job);
@@ -288,7 +339,7 @@ fn run_with_clients(s: &Server, job: &Value, clients: usize) -> (Value, Vec<Stre
 /// per second with 0 and with 50 clients reading its live stream, alternating runs.
 /// Server, clients and the job share the machine's cores; the job has one thread.
 #[test]
-#[ignore = "benchmark: cargo test -p sealdem --release --test live_clients -- --ignored --nocapture"]
+#[ignore = "benchmark: cargo test -p sealdem --test live_clients -- --ignored --nocapture"]
 fn benchmark_50_live_clients() {
     let clients: usize = std::env::var("SEALDEM_LIVE_CLIENTS")
         .ok()
@@ -298,16 +349,39 @@ fn benchmark_50_live_clients() {
         .ok()
         .and_then(|c| c.parse().ok())
         .unwrap_or(2);
+    // SEALDEM_LIVE_PIN=1: the job's thread alone on CPU 0, the rest of the server and the
+    // clients on the other CPUs (other processes on the machine are not moved).
+    let pinned = std::env::var("SEALDEM_LIVE_PIN").is_ok_and(|v| v == "1");
     let data = tmpdir("bench");
     let s = Server::start(&data.join("data"));
+    let tid = job_thread(&s);
+    if pinned {
+        let others = format!(
+            "1-{}",
+            std::thread::available_parallelism().unwrap().get() - 1
+        );
+        pin(std::process::id(), &others, true);
+        pin(s.child.id(), &others, true);
+        pin(tid, "0", false);
+    }
+    println!(
+        "{clients} clients, {rounds} rounds, {}",
+        if pinned {
+            "job thread pinned to CPU 0, server and clients to the others"
+        } else {
+            "not pinned"
+        }
+    );
     for (what, job) in [
         ("every step sampled", streaming_job(0.008, 1e-7)),
         ("sampled every 10 us", streaming_job(0.008, 1e-5)),
     ] {
-        let mut rows: Vec<(usize, f64, f64)> = Vec::new();
+        let mut rows: Vec<(usize, f64, f64, f64)> = Vec::new();
         for round in 0..rounds {
             for n in [0, clients] {
+                let cpu0 = thread_cpu_seconds(&s, tid);
                 let (sum, streams) = run_with_clients(&s, &job, n);
+                let cpu = thread_cpu_seconds(&s, tid) - cpu0;
                 let wall = sum["wall_seconds"].as_f64().unwrap();
                 let rate = sum["particle_steps_per_second"].as_f64().unwrap();
                 let samples = streams.first().map_or(0, |x| x.samples.len());
@@ -321,29 +395,35 @@ fn benchmark_50_live_clients() {
                     .count();
                 println!(
                     "{what}, round {round}: {n:>3} clients: wall {wall:.3} s, {rate:.0} particle-steps/s, \
-                     {} particles x {} steps; {complete} clients got the whole stream ({samples} samples), \
-                     {dropped} dropped",
+                     job thread CPU {cpu:.2} s (build included), {} particles x {} steps; \
+                     {complete} clients got the whole stream ({samples} samples), {dropped} dropped",
                     sum["particles"], sum["steps"]
                 );
-                rows.push((n, wall, rate));
+                rows.push((n, wall, rate, cpu));
             }
         }
         let mean = |n: usize, i: usize| {
             let v: Vec<f64> = rows
                 .iter()
                 .filter(|r| r.0 == n)
-                .map(|r| if i == 1 { r.1 } else { r.2 })
+                .map(|r| match i {
+                    1 => r.1,
+                    2 => r.2,
+                    _ => r.3,
+                })
                 .collect();
             v.iter().sum::<f64>() / v.len() as f64
         };
         println!(
             "{what}: mean wall {:.3} s with 0 clients, {:.3} s with {clients}: ratio {:.3}; \
-             particle-steps/s {:.0} vs {:.0}",
+             particle-steps/s {:.0} vs {:.0}; job thread CPU {:.2} s vs {:.2} s",
             mean(0, 1),
             mean(clients, 1),
             mean(clients, 1) / mean(0, 1),
             mean(0, 2),
-            mean(clients, 2)
+            mean(clients, 2),
+            mean(0, 3),
+            mean(clients, 3)
         );
     }
     let _ = std::fs::remove_dir_all(&data);
