@@ -25,31 +25,52 @@ pub const DT_FRACTION: f64 = 0.2;
 pub const LAYERS: f64 = 15.0;
 
 pub fn materials() -> MaterialSet {
-    let m = Material::from_shear("bench", SHEAR_MODULUS, POISSON, DENSITY);
-    let it = Interaction {
+    materials_with(interaction())
+}
+
+/// The benchmark's interaction (no rolling resistance).
+pub fn interaction() -> Interaction {
+    Interaction {
         restitution: RESTITUTION,
         friction: FRICTION,
         rolling_friction: 0.0,
         rolling_model: RollingModel::None,
-    };
+    }
+}
+
+/// The benchmark's material with another interaction (for example a rolling model).
+pub fn materials_with(it: Interaction) -> MaterialSet {
+    let m = Material::from_shear("bench", SHEAR_MODULUS, POISSON, DENSITY);
     MaterialSet::simple(m.clone(), m, it)
 }
 
 /// Side of the square periodic footprint that holds `n` spheres in about 15 layers at a
 /// solid fraction of 0.6.
 pub fn footprint(n: usize) -> f64 {
-    let per_layer = n as f64 / LAYERS;
+    footprint_for(n, LAYERS)
+}
+
+fn footprint_for(n: usize, layers: f64) -> f64 {
+    let per_layer = n as f64 / layers;
     (per_layer * std::f64::consts::PI * DIAMETER * DIAMETER / (6.0 * 0.6)).sqrt()
 }
 
+/// The Rayleigh time step of the benchmark's spheres.
+pub fn rayleigh_dt() -> f64 {
+    Material::from_shear("bench", SHEAR_MODULUS, POISSON, DENSITY).rayleigh_dt(0.5 * DIAMETER)
+}
+
 fn dt() -> f64 {
-    DT_FRACTION
-        * Material::from_shear("bench", SHEAR_MODULUS, POISSON, DENSITY).rayleigh_dt(0.5 * DIAMETER)
+    DT_FRACTION * rayleigh_dt()
 }
 
 /// A world of the benchmark's physics: the spheres `ps` on a floor at z = 0, in a square
 /// footprint of side `l` periodic in x and y, under Earth gravity.
 fn bed_on_floor(ps: ParticleSet, l: f64) -> World {
+    bed_on_floor_with(ps, l, &materials(), dt())
+}
+
+fn bed_on_floor_with(ps: ParticleSet, l: f64, materials: &MaterialSet, dt: f64) -> World {
     let floor = Wall::new("floor", Shape::Plane(Plane::new(Vec3::ZERO, Vec3::Z)), 0);
     let per = Periodicity {
         axes: [Some((0.0, l)), Some((0.0, l)), None],
@@ -57,11 +78,11 @@ fn bed_on_floor(ps: ParticleSet, l: f64) -> World {
     };
     World::new(
         ps,
-        &materials(),
+        materials,
         vec![floor],
         per,
         Settings {
-            dt: dt(),
+            dt,
             gravity: Vec3::new(0.0, 0.0, -9.81),
             ..Default::default()
         },
@@ -71,9 +92,22 @@ fn bed_on_floor(ps: ParticleSet, l: f64) -> World {
 /// The dense bed before settling: `n` spheres inserted at random (solid fraction 0.25)
 /// above the floor, in a footprint periodic in x and y.
 pub fn dense_bed(n: usize, seed: u64) -> World {
-    let l = footprint(n);
+    bed_with(n, seed, LAYERS, 0.25, &materials(), dt())
+}
+
+/// A bed like the dense bed before settling, with a footprint for `layers` settled layers,
+/// inserted at `insert_fraction` solids, with other materials and time step.
+pub fn bed_with(
+    n: usize,
+    seed: u64,
+    layers: f64,
+    insert_fraction: f64,
+    materials: &MaterialSet,
+    dt: f64,
+) -> World {
+    let l = footprint_for(n, layers);
     let vp = std::f64::consts::PI / 6.0 * DIAMETER.powi(3);
-    let h = n as f64 * vp / (0.25 * l * l);
+    let h = n as f64 * vp / (insert_fraction * l * l);
     let spec = FillSpec {
         region: Region::Box {
             min: [0.0, 0.0, 0.0],
@@ -103,7 +137,7 @@ pub fn dense_bed(n: usize, seed: u64) -> World {
             DENSITY,
         );
     }
-    bed_on_floor(ps, l)
+    bed_on_floor_with(ps, l, materials, dt)
 }
 
 /// A dense bed placed directly on a simple-cubic lattice of spacing 0.9995 d (solid

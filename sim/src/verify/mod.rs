@@ -17,6 +17,7 @@ mod impact;
 mod oblique;
 mod rolling;
 mod setup;
+pub mod stability;
 
 use crate::World;
 
