@@ -30,6 +30,10 @@ const CHROMIUM_FLAGS = [
   "--disable-background-networking",
   "--disable-component-update",
   "--disable-sync",
+  // WebGL in software, for the Rerun web viewer.
+  "--use-angle=swiftshader",
+  "--enable-unsafe-swiftshader",
+  "--ignore-gpu-blocklist",
 ];
 // Whole run: a quick job at 4 ms takes about 20 s on two cores; three of them and a build.
 const WATCHDOG_MS = 8 * 60 * 1000;
@@ -130,15 +134,36 @@ async function main() {
   const page = await context.newPage();
   // Every console error fails the test, except the 422 answers the invalid-field step asks
   // for (Chromium logs each failed response as a console error).
+  // In the viewer's page (a separate tab) only its requests to other hosts may fail: offline,
+  // its web fonts and welcome-screen examples cannot load (deps.md).
   let phase = "load";
   const consoleErrors = [];
-  page.on("console", (m) => {
+  const viewerNoise = [];
+  const viewerFetchErrors = [];
+  const failedRequests = [];
+  context.on("requestfailed", (r) => failedRequests.push(r.url()));
+  context.on("console", (m) => {
     if (m.type() !== "error") return;
     const text = m.text();
+    const where = m.location().url || "";
+    if (m.page() !== page) {
+      if (where && !where.startsWith(url)) {
+        viewerNoise.push(`${text} (${where})`);
+      } else if (/^TypeError: Failed to fetch/.test(text)) {
+        // The viewer's own fetch() of an outside URL: counted against the failed requests
+        // to other hosts below.
+        viewerFetchErrors.push(text.split("\n")[0]);
+      } else {
+        consoleErrors.push(`[viewer] ${text} (${where})`);
+      }
+      return;
+    }
     if (phase === "invalid-field" && /status of 422/.test(text)) return;
     consoleErrors.push(`[${phase}] ${text}`);
   });
   page.on("pageerror", (e) => consoleErrors.push(`[${phase}] uncaught: ${e.message}`));
+  const responses = [];
+  context.on("response", (r) => responses.push({ url: r.url(), status: r.status() }));
   const shot = (name, full = true) => page.screenshot({ path: path.join(artifacts, name), fullPage: full });
 
   await page.goto(url + "/");
@@ -233,6 +258,34 @@ async function main() {
   check(!(await firstRow.locator("button", { hasText: "Cancel" }).isVisible()), "a finished job offers no cancel");
   await shot("04-first-done.png");
 
+  // The 3D view: the row's link opens the job's recording in Rerun's web viewer, in a new tab
+  // (a binary built without the `viewer` feature must not offer it).
+  phase = "viewer";
+  const view = firstRow.locator("a", { hasText: "3D" });
+  const hasViewer = (await (await fetch(url + "/dashboard.json")).json()).viewer === true;
+  if (!hasViewer) {
+    check(!(await view.isVisible()), "without the viewer feature no 3D link is offered");
+    console.log("# this binary has no web viewer (feature `viewer` off): the 3D view is not tested");
+  } else {
+    check(await view.isVisible(), "a finished job offers the 3D view");
+    const recordingUrl = `${url}/api/jobs/${firstId}/recording.rrd`;
+    check(
+      (await view.getAttribute("href")) === `/viewer/?url=${encodeURIComponent(recordingUrl)}`,
+      "the 3D link opens the job's recording in the viewer",
+    );
+    const [viewer] = await Promise.all([context.waitForEvent("page"), view.click()]);
+    viewer.on("pageerror", (e) => consoleErrors.push(`[viewer] uncaught: ${e.message}`));
+    const served = (suffix) => responses.some((r) => r.url.endsWith(suffix) && r.status === 200);
+    await until("the viewer's wasm", async () => served("/viewer/re_viewer_bg.wasm"), 120000, 250);
+    await until("the viewer to fetch the recording", async () => served(`/api/jobs/${firstId}/recording.rrd`), 120000, 250);
+    await viewer.locator("canvas").first().waitFor({ timeout: 120000 });
+    ok("the viewer loaded its wasm and fetched the recording");
+    await viewer.waitForTimeout(8000);
+    await viewer.screenshot({ path: path.join(artifacts, "07-viewer.png") });
+    await viewer.close();
+    await page.bringToFront();
+  }
+
   // Second job, submitted from the keyboard, overlaid on the first.
   phase = "second-job";
   await page.locator('input[data-path="run.seed"]').fill("2");
@@ -301,7 +354,17 @@ async function main() {
   });
   check(overflow.by <= 1, "at 420 px the page is no wider than the screen", `${overflow.by} px too wide: ${overflow.wide.join(", ")}`);
 
+  const failedHere = failedRequests.filter((u) => u.startsWith(url));
+  check(failedHere.length === 0, "no request to this server failed", failedHere.join(" | "));
+  const failedElsewhere = failedRequests.filter((u) => !u.startsWith(url));
+  check(
+    viewerFetchErrors.length <= failedElsewhere.length,
+    "the viewer's fetch errors are all requests to other hosts (offline)",
+    `${viewerFetchErrors.length} fetch errors, failed elsewhere: ${failedElsewhere.join(" | ")}`,
+  );
   check(consoleErrors.length === 0, "no console errors", consoleErrors.join(" | "));
+  const noise = [...viewerNoise, ...viewerFetchErrors, ...failedElsewhere];
+  if (noise.length > 0) console.log(`# the viewer's offline noise, allowed: ${noise.join(" | ")}`);
 }
 
 const watchdog = setTimeout(() => {

@@ -232,6 +232,11 @@ async function start() {
   select.value = names.includes("quick") ? "quick" : names[0];
   select.disabled = false;
   select.addEventListener("change", () => loadPreset(select.value));
+  try {
+    jobs.viewer = Boolean((await getJson("/dashboard.json")).viewer);
+  } catch {
+    jobs.viewer = false;
+  }
   form = new DesignForm($("fields"), collectChoices(presets), () => scheduleEstimate());
   loadPreset(select.value);
   $("submit").disabled = false;

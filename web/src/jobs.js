@@ -46,6 +46,8 @@ export class JobList {
     this.sockets = new Map();
     this.colors = new Map();
     this.nextColor = 0;
+    /** whether the server has the Rerun web viewer at /viewer/ (see /dashboard.json) */
+    this.viewer = false;
     /** finished jobs whose full record (with the summary) was asked for */
     this.details = new Set();
   }
@@ -269,6 +271,16 @@ export class JobList {
     csv.setAttribute("download", `${id}-series.csv`);
     const rrd = el("a", { href: `/api/jobs/${id}/recording.rrd`, textContent: "Recording" });
     rrd.setAttribute("download", `${id}.rrd`);
+    // The 3D view: Rerun's web viewer (served by this server) opening the job's recording.
+    const recordingUrl = new URL(`/api/jobs/${id}/recording.rrd`, location.href).href;
+    const view = el("a", {
+      href: `/viewer/?url=${encodeURIComponent(recordingUrl)}`,
+      textContent: "3D",
+      target: "_blank",
+      rel: "noopener",
+      className: "viewer-link",
+      title: "open the recording in the Rerun web viewer (new tab)",
+    });
     const tr = el(
       "tr",
       {},
@@ -279,10 +291,10 @@ export class JobList {
       eta,
       particles,
       wall,
-      el("td", { className: "actions" }, cancel, csv, rrd),
+      el("td", { className: "actions" }, cancel, csv, rrd, view),
     );
     tr.dataset.id = id;
-    const r = { tr, check, swatch, checkLabel, name, error, status, bar, pct, eta, particles, wall, cancel, csv, rrd };
+    const r = { tr, check, swatch, checkLabel, name, error, status, bar, pct, eta, particles, wall, cancel, csv, rrd, view };
     this.rows.set(id, r);
     return r;
   }
@@ -321,6 +333,7 @@ export class JobList {
     r.cancel.hidden = FINAL.has(j.status);
     r.csv.hidden = j.status === "queued";
     r.rrd.hidden = j.status !== "done";
+    r.view.hidden = j.status !== "done" || !this.viewer;
     r.check.checked = this.ticked.includes(id);
     this.paintSwatch(id);
   }

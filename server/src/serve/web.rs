@@ -8,6 +8,11 @@
 //!
 //! With `SEALDEM_WEB_DIR` set, the files are read from that folder at each request instead
 //! (for working on the page without rebuilding the binary).
+//!
+//! With the `viewer` feature, `/viewer/` serves Rerun's web viewer at the recording's version
+//! (the files the `re_web_viewer_server` crate ships, embedded); the page opens a job's
+//! recording in it with `/viewer/?url=<recording URL>`. `/dashboard.json` tells the page
+//! whether the viewer is there.
 
 use axum::Router;
 use axum::extract::Path;
@@ -27,7 +32,18 @@ struct Dist;
 pub fn router() -> Router<AppState> {
     Router::new()
         .route("/", get(index))
+        .route("/dashboard.json", get(dashboard_config))
         .route("/{file}", get(file))
+        .merge(viewer::router())
+}
+
+/// What the page cannot know from the API: whether this binary has the 3D viewer.
+async fn dashboard_config() -> Response {
+    (
+        [(header::CACHE_CONTROL, "no-cache")],
+        axum::Json(serde_json::json!({ "viewer": viewer::AVAILABLE })),
+    )
+        .into_response()
 }
 
 /// Where the page may load from: only this server (uPlot's styles are set through the
@@ -120,6 +136,81 @@ fn serve(name: &str, headers: &HeaderMap) -> Option<Response> {
         );
     }
     Some((common, data).into_response())
+}
+
+#[cfg(feature = "viewer")]
+mod viewer {
+    use std::sync::LazyLock;
+
+    use axum::Router;
+    use axum::extract::Path;
+    use axum::http::header;
+    use axum::response::{IntoResponse, Redirect, Response};
+    use axum::routing::get;
+    use re_web_viewer_server::WebViewerData;
+
+    use super::super::AppState;
+    use super::super::error::ApiError;
+
+    pub const AVAILABLE: bool = true;
+
+    /// The viewer's files, embedded in the binary by the crate (loading them copies nothing).
+    static DATA: LazyLock<Result<WebViewerData, String>> =
+        LazyLock::new(|| WebViewerData::load(None).map_err(|e| e.to_string()));
+
+    pub fn router() -> Router<AppState> {
+        Router::new()
+            // The viewer's page names its files relative to itself: it must be under a slash.
+            .route("/viewer", get(|| async { Redirect::permanent("/viewer/") }))
+            .route("/viewer/", get(|| async { file("index.html") }))
+            .route(
+                "/viewer/{file}",
+                get(|Path(name): Path<String>| async move { file(&name) }),
+            )
+    }
+
+    fn file(name: &str) -> Response {
+        let data: &'static WebViewerData = match LazyLock::force(&DATA) {
+            Ok(d) => d,
+            Err(e) => {
+                return ApiError::Internal(anyhow::anyhow!("web viewer files: {e}"))
+                    .into_response();
+            }
+        };
+        let (mime, bytes): (&str, &'static [u8]) = match name {
+            "index.html" => ("text/html; charset=utf-8", data.index_html()),
+            "favicon.ico" => ("image/x-icon", data.favicon()),
+            "apple-touch-icon.png" => ("image/png", data.apple_touch_icon()),
+            "sw.js" => ("text/javascript", data.sw_js()),
+            "re_viewer.js" => ("text/javascript", data.viewer_js()),
+            "re_viewer_bg.wasm" => ("application/wasm", data.viewer_wasm()),
+            _ => {
+                return ApiError::NotFound(format!("no such web viewer file: /viewer/{name}"))
+                    .into_response();
+            }
+        };
+        (
+            [
+                (header::CONTENT_TYPE, mime),
+                (header::CACHE_CONTROL, "no-cache"),
+            ],
+            bytes,
+        )
+            .into_response()
+    }
+}
+
+#[cfg(not(feature = "viewer"))]
+mod viewer {
+    use axum::Router;
+
+    use super::super::AppState;
+
+    pub const AVAILABLE: bool = false;
+
+    pub fn router() -> Router<AppState> {
+        Router::new()
+    }
 }
 
 /// 64-bit FNV-1a: an ETag only has to change when the bytes do.
