@@ -216,6 +216,55 @@ fn bench_reports_throughput_as_json() {
     assert!(cpp > 4.0 && cpp < 7.0, "lattice coordination {cpp}");
 }
 
+#[test]
+fn stability_map_writes_its_table_and_chart_and_names_bad_flags() {
+    let dir = tmpdir("stability");
+    let o = Command::new(bin())
+        .args([
+            "stability",
+            "--fractions",
+            "2.0,0.2",
+            "--duration-s",
+            "0.03",
+            "--threads",
+            "1",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(dir.join("stability.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 4, "two models × two steps: {csv}");
+    for r in &rows {
+        // The smallest step is each model's reference; twice the Rayleigh step is stopped.
+        let verdict = r[12];
+        match r[1] {
+            "0.2" => assert_eq!(verdict, "accurate", "{csv}"),
+            "2" => assert_eq!((r[4], verdict), ("false", "caught"), "{csv}"),
+            f => panic!("unexpected fraction {f}: {csv}"),
+        }
+    }
+    let svg = std::fs::read_to_string(dir.join("stability.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("stopped by the guard"));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("stability.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["references"].as_array().unwrap().len(), 2, "{j}");
+    let o = Command::new(bin())
+        .args(["stability", "--fractions", "0.2,fast"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--fractions"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A `quick` design shortened to `ms` milliseconds, written to `dir/design.json`.
 fn short_quick(dir: &Path, name: &str, ms: f64) -> PathBuf {
     let out = Command::new(bin())

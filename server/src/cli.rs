@@ -147,6 +147,25 @@ pub enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// The stability map: the dense bed at time steps from 5 % to 200 % of the Rayleigh
+    /// step with each rolling model; does each run stay stable, and does the guard stop
+    /// every one that would report a wrong number? Exit code 1 if the guard missed one.
+    Stability {
+        #[arg(long, default_value_t = 300)]
+        particles: usize,
+        /// Simulated time of each run (the bed falls and settles).
+        #[arg(long, default_value_t = 0.25)]
+        duration_s: f64,
+        /// Time steps as fractions of the Rayleigh step, comma-separated (default 0.05 … 2);
+        /// the smallest is the reference.
+        #[arg(long)]
+        fractions: Option<String>,
+        /// Write stability.csv, stability.json and stability.svg into this directory.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// The dense-bed throughput benchmark; prints particle-steps per second.
     Bench {
         #[arg(long, default_value_t = 20_000)]
@@ -295,6 +314,19 @@ pub fn main() -> i32 {
             out,
             threads,
         } => crate::validate::run(json, only.as_deref(), out.as_deref(), threads),
+        Command::Stability {
+            particles,
+            duration_s,
+            fractions,
+            out,
+            threads,
+        } => crate::stability_cmd::run(
+            particles,
+            duration_s,
+            fractions.as_deref(),
+            out.as_deref(),
+            threads,
+        ),
         Command::Bench {
             particles,
             steps,

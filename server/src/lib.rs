@@ -1,5 +1,5 @@
 //! The sealdem command line and service: `scene`, `validate`, `bench`, `run`, `presets`,
-//! `analytic`, `calibrate`, `compare`, and `serve` (the HTTP API and job workers).
+//! `analytic`, `calibrate`, `compare`, `stability`, and `serve` (the HTTP API and job workers).
 
 pub mod analytic_cmd;
 pub mod bench;
@@ -10,4 +10,5 @@ pub mod recording;
 pub mod run_cmd;
 pub mod scene_cmd;
 pub mod serve;
+pub mod stability_cmd;
 pub mod validate;
