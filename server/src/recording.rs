@@ -151,6 +151,29 @@ pub fn new_job_recording(
     new_recording_with_sinks(job_id, (file, rerun::sink::GrpcSink::new(uri)))
 }
 
+/// Checks that `url` is a Rerun gRPC proxy URL and that something accepts TCP connections
+/// there. The SDK's gRPC client retries a server that is not there for ever, holding what
+/// was logged, so a run pointed at a wrong address would not fail by itself.
+pub fn check_grpc_url(url: &str) -> anyhow::Result<()> {
+    use std::net::ToSocketAddrs as _;
+    let uri: rerun::external::re_uri::ProxyUri = url.parse().with_context(|| {
+        format!("{url:?} is not a Rerun gRPC proxy URL (rerun+http://HOST:PORT/proxy)")
+    })?;
+    let o = &uri.origin;
+    let addrs: Vec<_> = format!("{}:{}", o.host, o.port)
+        .to_socket_addrs()
+        .with_context(|| format!("{url}: cannot resolve {}", o.host))?
+        .collect();
+    let timeout = std::time::Duration::from_secs(3);
+    ensure!(
+        addrs
+            .iter()
+            .any(|a| std::net::TcpStream::connect_timeout(a, timeout).is_ok()),
+        "nothing accepts connections at {url} (is the Rerun viewer or proxy running?)"
+    );
+    Ok(())
+}
+
 /// Creates a recording stream for a job that keeps everything in memory (tests, or to hand
 /// out bytes); `storage.drain_as_bytes()` gives a complete `.rrd`.
 pub fn new_memory_recording(job_id: &str) -> anyhow::Result<(RecordingStream, MemorySinkStorage)> {

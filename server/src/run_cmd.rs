@@ -558,6 +558,10 @@ pub fn run(file: Option<&Path>, preset: Option<&str>, flags: RunFlags) -> anyhow
     if no_recording && rerun_connect.is_some() {
         anyhow::bail!("--rerun-connect: not with --no-recording");
     }
+    #[cfg(feature = "recording")]
+    if let Some(url) = &rerun_connect {
+        crate::recording::check_grpc_url(url).context("--rerun-connect")?;
+    }
     let design = apply_overrides(load_design(file, preset)?, sets)?;
     let recording = RecordingOptions {
         recording_id: design.name.clone(),
