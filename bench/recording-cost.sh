@@ -37,7 +37,9 @@ mkdir -p "$work"
 port="$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 "$venv/bin/rerun" --serve-grpc --bind 127.0.0.1 --port "$port" >"$work/proxy.log" 2>&1 &
 proxy=$!
-trap 'kill "$proxy" 2>/dev/null || true' EXIT
+# `rerun` is a Python launcher that starts the native binary: stop both.
+stop_proxy() { pkill -P "$proxy" 2>/dev/null || true; kill "$proxy" 2>/dev/null || true; }
+trap stop_proxy EXIT
 python3 - "$port" <<'PY'
 import socket, sys, time
 end = time.time() + 30
@@ -89,7 +91,7 @@ PY
         done
     done
 done
-kill "$proxy" 2>/dev/null || true
+stop_proxy
 
 python3 - "$work/runs.tsv" "$preset" <<'PY'
 import csv, statistics, sys
