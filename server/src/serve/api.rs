@@ -432,9 +432,10 @@ async fn show_job(
     Ok(Json(find_job(&state, &id)?))
 }
 
+/// `?format=json|csv` of the endpoints that give either.
 #[derive(serde::Deserialize)]
-struct SeriesQuery {
-    format: Option<String>,
+pub struct FormatQuery {
+    pub format: Option<String>,
 }
 
 /// The series so far (from the store, so also of a running job): JSON columns, or the
@@ -447,7 +448,7 @@ struct SeriesQuery {
 async fn series(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(q): Query<SeriesQuery>,
+    Query(q): Query<FormatQuery>,
 ) -> Result<Response, ApiError> {
     find_job(&state, &id)?;
     let samples = state.store.samples(&id, None)?;

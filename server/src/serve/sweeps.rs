@@ -17,10 +17,13 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::AppState;
-use super::api::{Authorized, JobRequest, new_id, parse_job_request, request_body, valid_id};
+use super::api::{
+    Authorized, FormatQuery, JobRequest, new_id, parse_job_request, request_body, valid_id,
+};
 use super::error::ApiError;
 use super::openapi::{ErrorBody, SweepSubmission};
 use super::store::{NewJob, Sweep, SweepPoint};
+use crate::plot::csv_field;
 use crate::run_cmd::override_design;
 
 /// Most jobs one sweep may create.
@@ -263,11 +266,6 @@ fn find_sweep(state: &AppState, id: &str) -> Result<Sweep, ApiError> {
     state.store.sweep(id)?.ok_or_else(missing)
 }
 
-#[derive(serde::Deserialize)]
-struct TableQuery {
-    format: Option<String>,
-}
-
 /// The sweep's jobs with their points, status and (when done) the summary entries of
 /// `SUMMARY_COLUMNS`, plus the same as one table.
 pub fn sweep_report(state: &AppState, sweep: &Sweep) -> Result<Value, ApiError> {
@@ -339,7 +337,7 @@ pub fn sweep_report(state: &AppState, sweep: &Sweep) -> Result<Value, ApiError> 
 async fn show_sweep(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(q): Query<TableQuery>,
+    Query(q): Query<FormatQuery>,
 ) -> Result<Response, ApiError> {
     let sweep = find_sweep(&state, &id)?;
     let report = sweep_report(&state, &sweep)?;
@@ -365,15 +363,6 @@ async fn show_sweep(
         Some(f) => Err(ApiError::BadRequest(format!(
             "format: unknown format '{f}' (json or csv)"
         ))),
-    }
-}
-
-/// A CSV field, quoted when it holds a comma, a quote or a line break.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
     }
 }
 
