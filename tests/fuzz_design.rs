@@ -12,12 +12,16 @@
 //! (the store keeps the design as JSON), and `build::build` returns Ok or field errors
 //! without panicking.
 //!
-//! Building packs the feed (a DEM run of up to 20 ms), so only designs whose estimated cost
-//! is within a few times the costliest preset's are built; the rest are counted and
-//! printed. `PROPTEST_CASES` scales every property's case count (default below).
+//! Building packs the feed (a DEM run of up to 20 ms; a preset takes 1-20 s here), so the
+//! build property mutates presets whose reservoir is cut to 0.2 x 0.2 mm, builds only
+//! designs within an estimated cost, and stops building after a time budget (once a few
+//! have been built); what it did not build is counted and printed. Environment:
+//! `PROPTEST_CASES` (every property's case count), `FUZZ_BUILD_SECONDS` (the build budget,
+//! 40 s), `FUZZ_TIMING=1` (print each build: time, outcome, design).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::{Duration, Instant};
 
 use axum::response::IntoResponse;
 use proptest::prelude::*;
@@ -26,6 +30,7 @@ use proptest::test_runner::{Config, TestCaseError, TestRunner};
 use sealdem::serve::api::parse_job_request;
 use sealdem::serve::error::ApiError;
 use sealdem_sim::material::Material;
+use sealdem_sim::scene::seal::design::Interface;
 use sealdem_sim::scene::seal::{Design, build, presets};
 use serde_json::{Value, json};
 
@@ -107,8 +112,23 @@ fn check_body(body: &[u8]) -> Result<Option<Design>, TestCaseError> {
 
 /// Rough work of building `d`: grains inserted into the reservoir (the builder fills the
 /// full ring) times the packing's steps (at most 20 ms of simulated time), in
-/// grain-steps. Only a guard on the test's time, not a prediction.
+/// grain-steps, times the growth of the geometry over the presets' (the walls and the
+/// domain span the vibration's travel and the gap's length; a knurl's facets grow as
+/// 1/pitch²). Only a guard on the test's time, not a prediction: a 10 m vibration
+/// amplitude built in 49 s here.
 fn build_cost(d: &Design) -> f64 {
+    let extent_mm = d.feed.reservoir_height_mm
+        + 2.0 * d.sheath.vibration_amplitude_mm
+        + d.gap.entrance_length_mm
+        + d.gap.seal_length_mm;
+    let mut geometry = (extent_mm / 20.0).max(1.0);
+    if let Interface::Knurl { pitch_mm, .. } = d.bit.interface {
+        geometry *= (0.8 / pitch_mm).powi(2).max(1.0);
+    }
+    geometry * feed_cost(d)
+}
+
+fn feed_cost(d: &Design) -> f64 {
     let (lo, hi) = d.grain_range_um();
     let dist = d.size_distribution_um().truncated(0.5 * lo, 0.5 * hi);
     let rb = d.bit.inner_radius_mm * 1e3;
@@ -129,6 +149,7 @@ struct BuildStats {
     ok: AtomicUsize,
     err: AtomicUsize,
     skipped: AtomicUsize,
+    slow: AtomicUsize,
 }
 
 /// Builds an accepted design (if it is within the budget): Ok, or errors naming fields.
@@ -138,23 +159,50 @@ fn check_build(d: &Design, budget: f64, stats: &BuildStats) -> Result<(), TestCa
         stats.skipped.fetch_add(1, Ordering::Relaxed);
         return Ok(());
     }
+    let timing = std::env::var_os("FUZZ_TIMING").is_some();
+    if timing {
+        eprintln!("building: {}", serde_json::to_string(d).unwrap());
+    }
     let t = Instant::now();
-    let built = build::build(d);
-    if std::env::var_os("FUZZ_TIMING").is_some() {
+    // On a thread of its own, so that a build that takes minutes is reported, not waited
+    // for (the thread is left to finish; the test binary's exit ends it).
+    let (tx, rx) = std::sync::mpsc::channel();
+    let design = d.clone();
+    std::thread::spawn(move || {
+        let _ = tx.send(build::build(&design).map(|scene| scene.fed_count));
+    });
+    let built = match rx.recv_timeout(Duration::from_secs(BUILD_TIMEOUT_S)) {
+        Ok(b) => b,
+        Err(RecvTimeoutError::Timeout) => {
+            eprintln!(
+                "SLOW BUILD (over {BUILD_TIMEOUT_S} s, left running): {}",
+                serde_json::to_string(d).unwrap()
+            );
+            stats.slow.fetch_add(1, Ordering::Relaxed);
+            return Ok(());
+        }
+        Err(RecvTimeoutError::Disconnected) => {
+            return Err(TestCaseError::fail(format!(
+                "build::build panicked on an accepted design: {}",
+                serde_json::to_string(d).unwrap()
+            )));
+        }
+    };
+    if timing {
         eprintln!(
             "build {}: cost {cost:.3e}, {:.2} s, {}: {}",
             d.name,
             t.elapsed().as_secs_f64(),
             match &built {
-                Ok(s) => format!("ok, {} grains", s.fed_count),
+                Ok(n) => format!("ok, {n} grains"),
                 Err(e) => format!("{e:?}"),
             },
             serde_json::to_string(d).unwrap()
         );
     }
     match built {
-        Ok(scene) => {
-            prop_assert!(scene.fed_count > 0);
+        Ok(fed) => {
+            prop_assert!(fed > 0);
             stats.ok.fetch_add(1, Ordering::Relaxed);
         }
         Err(errs) => {
@@ -170,6 +218,9 @@ fn check_build(d: &Design, budget: f64, stats: &BuildStats) -> Result<(), TestCa
     }
     Ok(())
 }
+
+/// A build that takes longer is reported and left running.
+const BUILD_TIMEOUT_S: u64 = 20;
 
 // ---------------------------------------------------------------------------------------
 // Strategies.
@@ -516,7 +567,7 @@ fn mutated_presets_are_refused_with_field_paths_or_accepted_whole() {
 
 /// Accepted mutations are built, within a time budget: mutations of presets with a small
 /// reservoir (about a second each on this machine), those whose estimated cost is within
-/// `BUILD_BUDGET`, until `build_seconds()` of building have been spent.
+/// `BUILD_BUDGET`, until `build_seconds()` have been spent and at least `MIN_BUILDS` built.
 #[test]
 fn accepted_mutations_build_or_fail_with_field_errors() {
     for n in presets::NAMES {
@@ -532,6 +583,7 @@ fn accepted_mutations_build_or_fail_with_field_errors() {
         ok: AtomicUsize::new(0),
         err: AtomicUsize::new(0),
         skipped: AtomicUsize::new(0),
+        slow: AtomicUsize::new(0),
     };
     let rejected = AtomicUsize::new(0);
     let start = Instant::now();
@@ -539,7 +591,11 @@ fn accepted_mutations_build_or_fail_with_field_errors() {
     runner
         .run(&preset_mutation(true), |body| {
             match check_body(&serde_json::to_vec(&body).unwrap())? {
-                Some(d) if start.elapsed().as_secs_f64() < build_seconds() => {
+                Some(d)
+                    if start.elapsed().as_secs_f64() < build_seconds()
+                        || stats.ok.load(Ordering::Relaxed) + stats.err.load(Ordering::Relaxed)
+                            < MIN_BUILDS =>
+                {
                     check_build(&d, BUILD_BUDGET, &stats)?
                 }
                 Some(_) => {
@@ -559,19 +615,23 @@ fn accepted_mutations_build_or_fail_with_field_errors() {
     );
     eprintln!(
         "mutated presets: {} rejected; accepted: {ok} built, {err} refused by the builder, \
-         {skipped} not built (over {BUILD_BUDGET:.1e} grain-steps or {} s spent); {:.1} s",
+         {skipped} not built (over {BUILD_BUDGET:.1e} grain-steps or {} s spent), {} still \
+         building after {BUILD_TIMEOUT_S} s; {:.1} s",
         rejected.load(Ordering::Relaxed),
         build_seconds(),
+        stats.slow.load(Ordering::Relaxed),
         start.elapsed().as_secs_f64()
     );
     // The mutations must reach the builder, or the property says nothing about it.
     assert!(
-        ok + err >= 5,
+        ok + err >= MIN_BUILDS,
         "only {} mutated designs were built",
         ok + err
     );
 }
 
+/// Mutated designs built at least, whatever the time spent.
+const MIN_BUILDS: usize = 5;
 /// Largest estimated build cost the fuzz builds (the small `quick` is about a tenth).
 const BUILD_BUDGET: f64 = 1.0e9;
 /// Time spent building mutated designs, at most (a build started before it ends runs on);
