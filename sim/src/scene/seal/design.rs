@@ -7,6 +7,16 @@ use serde::{Deserialize, Serialize};
 
 use crate::material::RollingModel;
 
+/// Largest gap section lengths (entrance, sealed section), mm.
+pub const MAX_LENGTH_MM: f64 = 500.0;
+/// Largest feed reservoir width and height, mm.
+pub const MAX_RESERVOIR_MM: f64 = 50.0;
+/// Largest axial vibration of the sheath.
+pub const MAX_VIBRATION_AMPLITUDE_MM: f64 = 50.0;
+pub const MAX_VIBRATION_HZ: f64 = 10_000.0;
+/// Most grains the feed reservoir may hold around the whole annulus.
+pub const MAX_FEED_GRAINS: f64 = 1.0e8;
+
 /// A complete seal design.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -505,10 +515,21 @@ impl Design {
                 c.positive("bit.interface.height_mm", *height_mm);
             }
         }
-        c.non_negative("sheath.vibration_hz", self.sheath.vibration_hz);
-        c.non_negative(
+        // Upper bounds on sizes keep a design from asking for a scene no machine could
+        // build or run (the builder would pack grains or mesh geometry for hours).
+        c.range(
+            "sheath.vibration_hz",
+            self.sheath.vibration_hz,
+            0.0,
+            MAX_VIBRATION_HZ,
+            false,
+        );
+        c.range(
             "sheath.vibration_amplitude_mm",
             self.sheath.vibration_amplitude_mm,
+            0.0,
+            MAX_VIBRATION_AMPLITUDE_MM,
+            false,
         );
         if let SheathSurface::Spiral {
             helix_angle_deg,
@@ -570,8 +591,20 @@ impl Design {
                 c.range("gap.entrance_slot_mm", e, 0.0, 5.0, true);
             }
         }
-        c.positive("gap.entrance_length_mm", self.gap.entrance_length_mm);
-        c.positive("gap.seal_length_mm", self.gap.seal_length_mm);
+        c.range(
+            "gap.entrance_length_mm",
+            self.gap.entrance_length_mm,
+            0.0,
+            MAX_LENGTH_MM,
+            true,
+        );
+        c.range(
+            "gap.seal_length_mm",
+            self.gap.seal_length_mm,
+            0.0,
+            MAX_LENGTH_MM,
+            true,
+        );
         let r = &self.regolith;
         c.positive("regolith.density_kg_m3", r.density_kg_m3);
         c.positive("regolith.shear_modulus_pa", r.shear_modulus_pa);
@@ -597,7 +630,13 @@ impl Design {
         }
         let f = &self.feed;
         c.non_negative("feed.pressure_pa", f.pressure_pa);
-        c.positive("feed.reservoir_width_mm", f.reservoir_width_mm);
+        c.range(
+            "feed.reservoir_width_mm",
+            f.reservoir_width_mm,
+            0.0,
+            MAX_RESERVOIR_MM,
+            true,
+        );
         if !is_ring && f.reservoir_width_mm <= self.entrance_slot_mm() {
             c.push(
                 "feed.reservoir_width_mm",
@@ -607,7 +646,13 @@ impl Design {
                 ),
             );
         }
-        c.positive("feed.reservoir_height_mm", f.reservoir_height_mm);
+        c.range(
+            "feed.reservoir_height_mm",
+            f.reservoir_height_mm,
+            0.0,
+            MAX_RESERVOIR_MM,
+            true,
+        );
         c.range("feed.fill_fraction", f.fill_fraction, 0.0, 0.27, true);
         c.range("gravity_m_s2", self.gravity_m_s2, 0.0, 100.0, false);
         let s = &self.run;
@@ -634,6 +679,24 @@ impl Design {
                     "run.min_diameter_um",
                     format!("the truncated size range [{lo:.2}, {hi:.2}] µm is empty"),
                 );
+            } else {
+                // Grains the feed reservoir would hold around the whole annulus, with grains
+                // of the range's middle diameter: far beyond what any run can simulate.
+                let d_mm = 0.5 * (lo + hi) * 1e-3;
+                let ring = std::f64::consts::TAU
+                    * (rb + 0.5 * f.reservoir_width_mm)
+                    * f.reservoir_width_mm
+                    * f.reservoir_height_mm;
+                let grains = f.fill_fraction * ring / (std::f64::consts::PI / 6.0 * d_mm.powi(3));
+                if grains > MAX_FEED_GRAINS {
+                    c.push(
+                        "feed.reservoir_width_mm",
+                        format!(
+                            "the feed reservoir would hold about {grains:.1e} grains around the annulus \
+                             (at most {MAX_FEED_GRAINS:.0e}): make it smaller or the grains larger"
+                        ),
+                    );
+                }
             }
         }
         if c.errors.is_empty() {
@@ -739,6 +802,36 @@ mod tests {
         let e = d.validate().unwrap_err();
         assert_eq!(e[0].path, "design.sheath.surface.helix_angle_deg");
         assert!(e[0].to_string().contains("must be in (0, 45]"), "{}", e[0]);
+    }
+
+    /// Found by tests/fuzz_design.rs: designs that validated but asked the builder for
+    /// hours of packing or meshing (a 1e300 mm entrance, a 10 m vibration, a reservoir of
+    /// billions of grains).
+    #[test]
+    fn sizes_no_run_could_simulate_are_refused_with_their_path() {
+        let paths = |d: Design| -> Vec<String> {
+            d.validate()
+                .unwrap_err()
+                .into_iter()
+                .map(|e| e.path)
+                .collect()
+        };
+        let mut d = Design::default();
+        d.gap.entrance_length_mm = 1e300;
+        assert_eq!(paths(d), ["design.gap.entrance_length_mm"]);
+        let mut d = Design::default();
+        d.sheath.vibration_amplitude_mm = 10_000.0;
+        assert_eq!(paths(d), ["design.sheath.vibration_amplitude_mm"]);
+        let mut d = Design::default();
+        d.feed.reservoir_width_mm = 40.0;
+        d.feed.reservoir_height_mm = 40.0;
+        let e = d.validate().unwrap_err();
+        assert_eq!(e[0].path, "design.feed.reservoir_width_mm");
+        assert!(e[0].message.contains("grains"), "{}", e[0]);
+        for name in crate::scene::seal::presets::NAMES {
+            let p = crate::scene::seal::presets::preset(name).unwrap();
+            assert!(p.validate().is_ok(), "{name} must stay valid");
+        }
     }
 
     #[test]
