@@ -12,7 +12,8 @@
 //! `cargo test -p sealdem --test live_clients -- --ignored --nocapture`, with
 //! `SEALDEM_LIVE_PIN=1` to give the job's thread a CPU of its own (Linux, `taskset`).
 
-use std::io::{BufRead, BufReader};
+mod support;
+
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -30,51 +31,18 @@ struct Server {
 }
 
 fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sealdem-live-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    support::tmpdir("live", name)
 }
 
 impl Server {
     /// `sealdem serve` on 127.0.0.1:0, one worker with one thread, over `data`.
     fn start(data: &Path) -> Server {
-        let log = std::fs::File::create(data.with_extension("log")).unwrap();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_sealdem"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--workers", "1"])
-            .args(["--threads-per-job", "1"])
-            .arg("--data")
-            .arg(data)
-            .stdout(Stdio::piped())
-            .stderr(log)
-            .spawn()
-            .unwrap();
-        let stdout = child.stdout.take().unwrap();
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let mut line = String::new();
-            let _ = BufReader::new(stdout).read_line(&mut line);
-            let _ = tx.send(line);
-        });
-        let line = rx
-            .recv_timeout(Duration::from_secs(60))
-            .expect("the server printed no address");
-        let addr = line
-            .trim()
-            .strip_prefix("listening on http://")
-            .unwrap_or_else(|| panic!("unexpected first line: {line:?}"))
-            .to_string();
-        let port: u16 = addr.rsplit(':').next().unwrap().parse().unwrap();
-        let agent: ureq::Agent = ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .timeout_global(Some(Duration::from_secs(30)))
-            .build()
-            .into();
+        let sp = support::spawn_serve(data, &["--workers", "1", "--threads-per-job", "1"]);
         Server {
-            child,
-            port,
-            base: format!("http://{addr}"),
-            agent,
+            child: sp.child,
+            port: sp.port,
+            base: format!("http://{}", sp.addr),
+            agent: support::agent(),
         }
     }
 

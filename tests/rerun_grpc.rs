@@ -10,7 +10,8 @@
 //! without it the client part is skipped and says so, and with `SEALDEM_REQUIRE_RERUN_VENV=1`
 //! a missing venv is a failure.
 
-use std::io::{BufRead, BufReader};
+mod support;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -18,10 +19,7 @@ use std::time::{Duration, Instant};
 use serde_json::{Value, json};
 
 fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sealdem-grpc-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    support::tmpdir("grpc", name)
 }
 
 /// A child process killed when dropped.
@@ -44,51 +42,17 @@ struct Server {
 
 impl Server {
     fn start(data: &Path) -> Server {
-        let log = std::fs::File::create(data.with_extension("log")).unwrap();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_sealdem"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--rerun-grpc-port", "0"])
-            .args(["--threads-per-job", "2"])
-            .arg("--data")
-            .arg(data)
-            .stdout(Stdio::piped())
-            .stderr(log)
-            .spawn()
-            .unwrap();
-        let stdout = child.stdout.take().unwrap();
-        let child = Killed(child);
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines() {
-                let Ok(line) = line else { break };
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let line = || {
-            rx.recv_timeout(Duration::from_secs(60))
-                .expect("the server printed too few lines")
-        };
-        let first = line();
-        let addr = first
-            .strip_prefix("listening on http://")
-            .unwrap_or_else(|| panic!("unexpected first line: {first:?}"))
-            .to_string();
-        let second = line();
+        let sp = support::spawn_serve(data, &["--rerun-grpc-port", "0", "--threads-per-job", "2"]);
+        let second = sp.next_line();
         let grpc_url = second
             .strip_prefix("rerun grpc on ")
             .unwrap_or_else(|| panic!("unexpected second line: {second:?}"))
             .to_string();
-        let agent: ureq::Agent = ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .timeout_global(Some(Duration::from_secs(30)))
-            .build()
-            .into();
         Server {
-            _child: child,
-            base: format!("http://{addr}"),
+            base: format!("http://{}", sp.addr),
             grpc_url,
-            agent,
+            agent: support::agent(),
+            _child: Killed(sp.child),
         }
     }
 

@@ -3,10 +3,11 @@
 //! through its live stream to its series and recording, field errors, cancelling, the
 //! bearer token and the queue limit, and a server killed mid-run whose jobs survive.
 
-use std::io::{BufRead, BufReader};
+mod support;
+
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
@@ -21,55 +22,20 @@ struct Server {
 }
 
 fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sealdem-serve-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    support::tmpdir("serve", name)
 }
 
 impl Server {
     /// Starts `sealdem serve` on 127.0.0.1:0 over `data` and reads the port it printed.
     fn start(data: &Path, extra: &[&str]) -> Server {
-        let log = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(data.with_extension("log"))
-            .unwrap();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_sealdem"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--threads-per-job", "1"])
-            .arg("--data")
-            .arg(data)
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(log)
-            .spawn()
-            .unwrap();
-        let stdout = child.stdout.take().unwrap();
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let mut line = String::new();
-            let _ = BufReader::new(stdout).read_line(&mut line);
-            let _ = tx.send(line);
-        });
-        let line = rx
-            .recv_timeout(Duration::from_secs(60))
-            .expect("the server printed no address");
-        let addr = line
-            .trim()
-            .strip_prefix("listening on http://")
-            .unwrap_or_else(|| panic!("unexpected first line: {line:?}"));
-        assert!(addr.starts_with("127.0.0.1:"), "bound {addr}");
-        let port: u16 = addr.rsplit(':').next().unwrap().parse().unwrap();
-        let agent: ureq::Agent = ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .timeout_global(Some(Duration::from_secs(30)))
-            .build()
-            .into();
+        let mut args = vec!["--threads-per-job", "1"];
+        args.extend_from_slice(extra);
+        let sp = support::spawn_serve(data, &args);
         Server {
-            child,
-            port,
-            base: format!("http://{addr}"),
-            agent,
+            child: sp.child,
+            port: sp.port,
+            base: format!("http://{}", sp.addr),
+            agent: support::agent(),
             token: None,
         }
     }

@@ -270,7 +270,7 @@ pub fn main() -> i32 {
             token_file.as_deref(),
         )
         .and_then(|c| {
-            c.with_rerun_grpc(rerun_grpc_port)
+            c.with_rerun_grpc(rerun_grpc_port)?
                 .with_rerun_grpc_memory_limit(rerun_grpc_memory_mib.saturating_mul(1 << 20))
         })
         .and_then(crate::serve::serve),

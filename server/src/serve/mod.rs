@@ -95,10 +95,18 @@ impl Config {
     }
 
     /// Also hosts a Rerun gRPC endpoint on the IP of `listen` and `port` (0: any free port);
-    /// every job then streams its recording there too.
-    pub fn with_rerun_grpc(mut self, port: Option<u16>) -> Config {
+    /// every job then streams its recording there too. Rerun's viewer cannot send the
+    /// server's bearer token, so with a token the endpoint is allowed only on a loopback
+    /// address (reach it from elsewhere through an SSH tunnel or an authenticating proxy).
+    pub fn with_rerun_grpc(mut self, port: Option<u16>) -> anyhow::Result<Config> {
+        if port.is_some() && self.token.is_some() && !self.listen.ip().is_loopback() {
+            anyhow::bail!(
+                "--rerun-grpc-port: the Rerun endpoint cannot check --token-file's token, so with a token it may only listen on a loopback address (got --listen {})",
+                self.listen
+            );
+        }
         self.rerun_grpc_port = port;
-        self
+        Ok(self)
     }
 
     /// The most the Rerun gRPC endpoint keeps for late viewers (bytes; at least 1 MiB).
@@ -409,4 +417,44 @@ pub fn serve(config: Config) -> anyhow::Result<i32> {
     })?;
     // Workers still in a run are abandoned here; the store marks their jobs for a re-run.
     Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_token_keeps_the_unprotected_rerun_endpoint_on_loopback() {
+        let dir = std::env::temp_dir().join(format!("sealdem-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let tf = dir.join("token");
+        std::fs::write(&tf, "t0ken\n").unwrap();
+        let config = |listen: &str, token: bool| {
+            Config::new(
+                listen.parse().unwrap(),
+                dir.clone(),
+                1,
+                Some(1),
+                10,
+                token.then_some(tf.as_path()),
+            )
+            .unwrap()
+        };
+        assert!(
+            config("0.0.0.0:8080", false)
+                .with_rerun_grpc(Some(9876))
+                .is_ok()
+        );
+        assert!(
+            config("127.0.0.1:8080", true)
+                .with_rerun_grpc(Some(9876))
+                .is_ok()
+        );
+        assert!(config("0.0.0.0:8080", true).with_rerun_grpc(None).is_ok());
+        let e = config("0.0.0.0:8080", true)
+            .with_rerun_grpc(Some(9876))
+            .unwrap_err();
+        assert!(e.to_string().starts_with("--rerun-grpc-port"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
