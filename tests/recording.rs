@@ -6,6 +6,8 @@
 //! `$HOME/.cache/rerun-venv`. Without it these tests check the bytes only and say so on
 //! stderr; with `SEALDEM_REQUIRE_RERUN_VENV=1` (CI) a missing venv is a failure.
 
+mod support;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -114,27 +116,6 @@ fn scratch_dir(tag: &str) -> PathBuf {
     dir
 }
 
-fn venv() -> Option<PathBuf> {
-    let dir = std::env::var_os("SEALDEM_RERUN_VENV")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/rerun-venv")))?;
-    if dir.join("bin/python").exists() && dir.join("bin/rerun").exists() {
-        return Some(dir);
-    }
-    if std::env::var("SEALDEM_REQUIRE_RERUN_VENV").is_ok_and(|v| v == "1") {
-        panic!(
-            "SEALDEM_REQUIRE_RERUN_VENV=1 but no rerun-sdk venv at {}",
-            dir.display()
-        );
-    }
-    eprintln!(
-        "SKIPPED the independent .rrd check: no venv with rerun-sdk==0.36.3 at {} \
-         (python3 -m venv {0}; {0}/bin/pip install rerun-sdk==0.36.3)",
-        dir.display()
-    );
-    None
-}
-
 fn check_script() -> PathBuf {
     std::env::var_os("SEALDEM_CHECK_RRD")
         .map(PathBuf::from)
@@ -187,7 +168,9 @@ fn check_independently(file: &Path, job_id: &str) {
 }
 
 fn check_expecting(file: &Path, e: &Expect) {
-    let Some(venv) = venv() else { return };
+    let Some(venv) = support::rerun_venv("the independent .rrd check") else {
+        return;
+    };
     let verify = run(Command::new(venv.join("bin/rerun"))
         .args(["rrd", "verify"])
         .arg(file));

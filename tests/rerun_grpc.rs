@@ -111,27 +111,6 @@ fn listeners_on(port: u16) -> Vec<String> {
     found
 }
 
-fn venv() -> Option<PathBuf> {
-    let dir = std::env::var_os("SEALDEM_RERUN_VENV")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/rerun-venv")))?;
-    if dir.join("bin/python").exists() && dir.join("bin/rerun").exists() {
-        return Some(dir);
-    }
-    if std::env::var("SEALDEM_REQUIRE_RERUN_VENV").is_ok_and(|v| v == "1") {
-        panic!(
-            "SEALDEM_REQUIRE_RERUN_VENV=1 but no rerun-sdk venv at {}",
-            dir.display()
-        );
-    }
-    eprintln!(
-        "SKIPPED the independent gRPC client: no venv with rerun-sdk==0.36.3 at {} \
-         (scripts/rerun-venv makes it)",
-        dir.display()
-    );
-    None
-}
-
 fn run(cmd: &mut Command) -> String {
     let out = cmd
         .output()
@@ -171,7 +150,7 @@ fn a_job_streams_to_the_rerun_endpoint_bound_on_the_listen_ip() {
     let health = s.get_json("/api/health");
     assert_eq!(health["rerun_grpc_url"], json!(s.grpc_url), "{health}");
 
-    let venv = venv();
+    let venv = support::rerun_venv("the independent gRPC client");
     // The independent client connects before the job exists, so what it gets is streamed.
     let received = data.with_extension("received");
     std::fs::create_dir_all(&received).unwrap();

@@ -1,6 +1,7 @@
-//! Shared by the end-to-end tests of `sealdem serve` (serve.rs, live_clients.rs,
-//! rerun_grpc.rs): the real binary started on 127.0.0.1:0 over a fresh data directory, the
-//! lines it prints on stdout, and an HTTP client that returns error statuses as responses.
+//! Shared by the end-to-end tests (serve.rs, live_clients.rs, rerun_grpc.rs, recording.rs):
+//! the real `sealdem serve` started on 127.0.0.1:0 over a fresh data directory, the lines it
+//! prints on stdout, an HTTP client that returns error statuses as responses, and the venv
+//! of the independent Rerun reader.
 
 #![allow(dead_code)]
 
@@ -94,4 +95,27 @@ pub fn agent() -> ureq::Agent {
         .timeout_global(Some(Duration::from_secs(30)))
         .build()
         .into()
+}
+
+/// The venv with rerun-sdk 0.36.3 (`$SEALDEM_RERUN_VENV`, else `~/.cache/rerun-venv`, made
+/// by scripts/rerun-venv). Missing: `what` is skipped and says so, unless
+/// `SEALDEM_REQUIRE_RERUN_VENV=1`, which makes it a failure.
+pub fn rerun_venv(what: &str) -> Option<PathBuf> {
+    let dir = std::env::var_os("SEALDEM_RERUN_VENV")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/rerun-venv")))?;
+    if dir.join("bin/python").exists() && dir.join("bin/rerun").exists() {
+        return Some(dir);
+    }
+    if std::env::var("SEALDEM_REQUIRE_RERUN_VENV").is_ok_and(|v| v == "1") {
+        panic!(
+            "SEALDEM_REQUIRE_RERUN_VENV=1 but no rerun-sdk venv at {}",
+            dir.display()
+        );
+    }
+    eprintln!(
+        "SKIPPED {what}: no venv with rerun-sdk==0.36.3 at {} (scripts/rerun-venv makes it)",
+        dir.display()
+    );
+    None
 }
