@@ -70,6 +70,8 @@ fn jobs_router() -> OpenApiRouter<AppState> {
         .routes(routes!(show_job))
         .routes(routes!(series))
         .routes(routes!(recording))
+        .routes(routes!(stl_parts))
+        .routes(routes!(stl_part))
         .routes(routes!(cancel_job))
         .routes(routes!(live))
 }
@@ -519,6 +521,74 @@ async fn recording(
             ),
         ],
         axum::body::Body::from_stream(tokio_util::io::ReaderStream::new(file)),
+    )
+        .into_response())
+}
+
+/// The STL files of a job's parts (the worker writes them into `jobs/<id>/stl/` when the
+/// job starts), by name.
+fn stl_files(state: &AppState, id: &str) -> std::io::Result<Vec<(String, u64)>> {
+    let dir = state.job_dir(id).join("stl");
+    let mut out = Vec::new();
+    let entries = match std::fs::read_dir(&dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
+        Err(e) => return Err(e),
+    };
+    for entry in entries {
+        let entry = entry?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".stl") && entry.file_type()?.is_file() {
+            out.push((name, entry.metadata()?.len()));
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+#[utoipa::path(get, path = "/api/jobs/{id}/stl", tag = "jobs", params(("id" = String, Path, description = "job id")),
+    responses((status = 200, description = "`{\"parts\": [{name, file, url, bytes}]}`: the job's parts as binary STL (none before it starts)", body = Value),
+              (status = 404, body = ErrorBody)))]
+async fn stl_parts(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    let job = find_job(&state, &id)?;
+    let parts: Vec<Value> = stl_files(&state, &job.id)?
+        .into_iter()
+        .map(|(file, bytes)| {
+            json!({"name": file.trim_end_matches(".stl"), "url": format!("/api/jobs/{}/stl/{file}", job.id),
+                   "file": file, "bytes": bytes})
+        })
+        .collect();
+    Ok(Json(json!({ "parts": parts })))
+}
+
+#[utoipa::path(get, path = "/api/jobs/{id}/stl/{file}", tag = "jobs",
+    params(("id" = String, Path, description = "job id"), ("file" = String, Path, description = "a part's file, e.g. `sheath.stl`")),
+    responses((status = 200, description = "the part as binary STL", content_type = "model/stl", body = Vec<u8>),
+              (status = 404, body = ErrorBody)))]
+async fn stl_part(
+    State(state): State<AppState>,
+    Path((id, file)): Path<(String, String)>,
+) -> Result<Response, ApiError> {
+    let job = find_job(&state, &id)?;
+    // Only a name the listing gives reaches the filesystem.
+    if !stl_files(&state, &job.id)?.iter().any(|(f, _)| *f == file) {
+        return Err(ApiError::NotFound(format!(
+            "job '{id}' has no part '{file}'"
+        )));
+    }
+    let bytes = tokio::fs::read(state.job_dir(&job.id).join("stl").join(&file)).await?;
+    Ok((
+        [
+            (header::CONTENT_TYPE, "model/stl".to_string()),
+            (
+                header::CONTENT_DISPOSITION,
+                format!("attachment; filename=\"{}-{file}\"", &job.id[..8]),
+            ),
+        ],
+        bytes,
     )
         .into_response())
 }

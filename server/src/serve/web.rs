@@ -15,7 +15,7 @@
 //! whether the viewer is there.
 
 use axum::Router;
-use axum::extract::Path;
+use axum::extract::{Path, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -37,11 +37,17 @@ pub fn router() -> Router<AppState> {
         .merge(viewer::router())
 }
 
-/// What the page cannot know from the API: whether this binary has the 3D viewer.
-async fn dashboard_config() -> Response {
+/// What the page cannot know from the API: whether this binary has the 3D viewer, whether
+/// the server wants a token (so the page can say so before the first refusal), and the
+/// Rerun gRPC endpoint live jobs stream to (null without `--rerun-grpc-port`).
+async fn dashboard_config(State(state): State<AppState>) -> Response {
     (
         [(header::CACHE_CONTROL, "no-cache")],
-        axum::Json(serde_json::json!({ "viewer": viewer::AVAILABLE })),
+        axum::Json(serde_json::json!({
+            "viewer": viewer::AVAILABLE,
+            "token_required": state.config.token.is_some(),
+            "rerun_grpc_url": state.rerun_grpc_url(),
+        })),
     )
         .into_response()
 }
@@ -60,7 +66,12 @@ const NOT_BUILT: &str = "<!doctype html>\n<html lang=\"en\"><head><meta charset=
 </body></html>\n";
 
 async fn index(headers: HeaderMap) -> Response {
-    match serve("index.html", &headers) {
+    index_or_not_built(serve("index.html", &headers))
+}
+
+/// The page, or (a binary without the built files) 503 with the page that says so.
+fn index_or_not_built(page: Option<Response>) -> Response {
+    match page {
         Some(r) => r,
         None => (
             StatusCode::SERVICE_UNAVAILABLE,
@@ -97,8 +108,13 @@ fn plain_name(name: &str) -> bool {
 
 /// The bytes of dashboard file `name`, from `SEALDEM_WEB_DIR` if set, else embedded.
 fn contents(name: &str) -> Option<Vec<u8>> {
-    match std::env::var_os("SEALDEM_WEB_DIR") {
-        Some(dir) => std::fs::read(std::path::Path::new(&dir).join(name)).ok(),
+    contents_in(std::env::var_os("SEALDEM_WEB_DIR").as_deref(), name)
+}
+
+/// The bytes of dashboard file `name`: from folder `dir` if given, else embedded.
+fn contents_in(dir: Option<&std::ffi::OsStr>, name: &str) -> Option<Vec<u8>> {
+    match dir {
+        Some(dir) => std::fs::read(std::path::Path::new(dir).join(name)).ok(),
         None => Dist::get(name).map(|f| f.data.into_owned()),
     }
 }
@@ -244,6 +260,29 @@ mod tests {
         assert_eq!(content_type("app.js"), "text/javascript; charset=utf-8");
         assert_eq!(content_type("uPlot.min.css"), "text/css; charset=utf-8");
         assert_eq!(content_type("README"), "application/octet-stream");
+    }
+
+    /// A binary whose web/dist was never built (rust-embed's `allow_missing` gives an empty
+    /// folder) answers `/` with 503 and a page that says how to build the dashboard; the
+    /// same when SEALDEM_WEB_DIR names a folder without the files.
+    #[tokio::test]
+    async fn without_the_built_files_the_page_says_dashboard_not_built() {
+        let empty = std::env::temp_dir().join(format!("sealdem-web-empty-{}", std::process::id()));
+        std::fs::create_dir_all(&empty).unwrap();
+        assert!(contents_in(Some(empty.as_os_str()), "index.html").is_none());
+        let resp = index_or_not_built(None);
+        assert_eq!(resp.status(), StatusCode::SERVICE_UNAVAILABLE);
+        assert_eq!(
+            resp.headers()[header::CONTENT_TYPE],
+            "text/html; charset=utf-8"
+        );
+        let body = axum::body::to_bytes(resp.into_body(), 1 << 16)
+            .await
+            .unwrap();
+        let text = String::from_utf8(body.to_vec()).unwrap();
+        assert!(text.contains("Dashboard not built"), "{text}");
+        assert!(text.contains("scripts/web-build"), "{text}");
+        let _ = std::fs::remove_dir(&empty);
     }
 
     #[test]

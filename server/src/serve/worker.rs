@@ -130,6 +130,15 @@ fn execute(
     if live.cancel.load(Ordering::SeqCst) {
         return (Status::Cancelled, None, None);
     }
+    // The parts as `sealdem run --export-stl` writes them, for the dashboard's downloads
+    // (GET /api/jobs/{id}/stl); a failure here costs the downloads, not the run.
+    if let Err(e) = crate::run_cmd::export_stl(&scene, &dir.join("stl")) {
+        tracing::warn!(
+            job = id,
+            error = format!("{e:#}"),
+            "exporting the parts as STL"
+        );
+    }
     let mut p = JobProgress {
         state,
         id,
