@@ -1,10 +1,16 @@
 // End-to-end test of the dashboard in a real browser: the real `sealdem serve` binary on
-// port 0 with a fresh data directory, Debian's headless Chromium driven by playwright-core.
-// It loads the page, checks a field error from the server lands next to its field, runs the
-// `quick` preset shortened to 4 ms of simulated time, watches the progress advance and the
-// charts gain points from the live stream (no reload), waits for the job to finish,
-// submits a second one from the keyboard and overlays both, cancels a third, and fails on
-// any console error. Screenshots go to the artifacts folder.
+// port 0 (with its Rerun gRPC endpoint on port 0) and a fresh data directory, Debian's
+// headless Chromium driven by playwright-core. It loads the page, checks a field error from
+// the server lands next to its field, runs the `quick` preset shortened to 4 ms of simulated
+// time, watches the progress advance and the charts gain points from the live stream (no
+// reload), checks the dashed Eq. 1–4 line on the leakage chart, downloads the job's STL
+// parts, opens its recording in the 3D viewer, submits a second job from the keyboard and
+// overlays both, runs a 2 × 2 sweep from the page (a bad value refused next to its input
+// first) and watches its effect plots gain points, cancels a second sweep, opens the live 3D
+// viewer on the gRPC stream of a running job and cancels that job; then a server with
+// --token-file (the page asks for the token, refuses to work without it, works with it) and
+// one without the dashboard's files ("dashboard not built"). Fails on any console error.
+// Screenshots go to the artifacts folder.
 //
 // Environment: SEALDEM_BIN (the binary; else it is built with cargo), CHROMIUM
 // (default /usr/bin/chromium), SEALDEM_BROWSER_ARTIFACTS (default tests/browser/artifacts),
@@ -35,8 +41,9 @@ const CHROMIUM_FLAGS = [
   "--enable-unsafe-swiftshader",
   "--ignore-gpu-blocklist",
 ];
-// Whole run: a quick job at 4 ms takes about 20 s on two cores; three of them and a build.
-const WATCHDOG_MS = 8 * 60 * 1000;
+// Whole run: a quick job at 4 ms takes about 20 s on two cores, at 2 ms about 13 s; two of
+// the first, a sweep of four of the second, the viewer twice.
+const WATCHDOG_MS = 10 * 60 * 1000;
 const JOB_TIMEOUT_MS = 180 * 1000;
 
 let passed = 0;
@@ -67,14 +74,15 @@ function sealdemBinary() {
 }
 
 /** Starts `sealdem serve` on 127.0.0.1:0; resolves with its base URL from the stdout line. */
-function startServer(bin, dataDir, logFile) {
+function startServer(bin, dataDir, logFile, { args = [], webDir = null } = {}) {
   const log = fs.openSync(logFile, "w");
   // The test checks the files embedded in the binary, unless SEALDEM_BROWSER_WEB_DIR asks
   // for a folder on disk (working on the page without rebuilding the binary).
   const env = { ...process.env };
   delete env.SEALDEM_WEB_DIR;
   if (process.env.SEALDEM_BROWSER_WEB_DIR) env.SEALDEM_WEB_DIR = path.resolve(process.env.SEALDEM_BROWSER_WEB_DIR);
-  const child = spawn(bin, ["serve", "--listen", "127.0.0.1:0", "--data", dataDir, "--workers", "1"], {
+  if (webDir) env.SEALDEM_WEB_DIR = webDir;
+  const child = spawn(bin, ["serve", "--listen", "127.0.0.1:0", "--data", dataDir, "--workers", "1", ...args], {
     stdio: ["ignore", "pipe", log],
     env,
   });
@@ -115,8 +123,20 @@ async function main() {
   const bin = sealdemBinary();
   const dataDir = fs.mkdtempSync(path.join(os.tmpdir(), "sealdem-browser-"));
   cleanups.push(() => fs.rmSync(dataDir, { recursive: true, force: true }));
-  const { url } = await startServer(bin, dataDir, path.join(artifacts, "server.log"));
+  const { url } = await startServer(bin, dataDir, path.join(artifacts, "server.log"), {
+    args: ["--rerun-grpc-port", "0"],
+  });
   console.log(`# server at ${url}, data in ${dataDir}`);
+  const config = await (await fetch(url + "/dashboard.json")).json();
+  const health0 = await (await fetch(url + "/api/health")).json();
+  const grpcUrl = config.rerun_grpc_url;
+  check(
+    /^rerun\+http:\/\/127\.0\.0\.1:\d+\/proxy$/.test(grpcUrl || "") && grpcUrl === health0.rerun_grpc_url,
+    "/dashboard.json tells the page the Rerun gRPC endpoint (as /api/health does)",
+    `${grpcUrl} / ${health0.rerun_grpc_url}`,
+  );
+  check(config.token_required === false, "/dashboard.json says no token is needed on a server without --token-file");
+  const grpcOrigin = grpcUrl.replace(/^rerun\+/, "").replace(/\/proxy$/, "");
 
   // The routes around the page, without a browser.
   const root = await fetch(url + "/");
@@ -132,7 +152,7 @@ async function main() {
   cleanups.push(() => browser.close());
   const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
   const page = await context.newPage();
-  // Every console error fails the test, except the 422 answers the invalid-field step asks
+  // Every console error fails the test, except the 422 answers the two invalid-input steps ask
   // for (Chromium logs each failed response as a console error).
   // In the viewer's page (a separate tab) only its requests to other hosts may fail: offline,
   // its web fonts and welcome-screen examples cannot load (deps.md).
@@ -142,12 +162,14 @@ async function main() {
   const viewerFetchErrors = [];
   const failedRequests = [];
   context.on("requestfailed", (r) => failedRequests.push(r.url()));
+  const requests = [];
+  context.on("request", (r) => requests.push(r.url()));
   context.on("console", (m) => {
     if (m.type() !== "error") return;
     const text = m.text();
     const where = m.location().url || "";
     if (m.page() !== page) {
-      if (where && !where.startsWith(url)) {
+      if (where && !where.startsWith(url + "/")) {
         viewerNoise.push(`${text} (${where})`);
       } else if (/^TypeError: Failed to fetch/.test(text)) {
         // The viewer's own fetch() of an outside URL: counted against the failed requests
@@ -158,7 +180,7 @@ async function main() {
       }
       return;
     }
-    if (phase === "invalid-field" && /status of 422/.test(text)) return;
+    if ((phase === "invalid-field" || phase === "sweep-invalid") && /status of 422/.test(text)) return;
     consoleErrors.push(`[${phase}] ${text}`);
   });
   page.on("pageerror", (e) => consoleErrors.push(`[${phase}] uncaught: ${e.message}`));
@@ -216,6 +238,7 @@ async function main() {
   const progressSeen = new Set();
   const pointsSeen = new Set();
   let shotRunning = false;
+  let liveHref = null;
   await until(
     "the first job to finish",
     async () => {
@@ -229,6 +252,8 @@ async function main() {
           shotRunning = true;
           await shot("03-running.png");
         }
+        const live = firstRow.locator("a.live");
+        if (liveHref === null && (await live.isVisible())) liveHref = await live.getAttribute("href");
       }
       if (status === "failed" || status === "cancelled") throw new Failure(`first job ended ${status}`);
       return status === "done";
@@ -256,12 +281,87 @@ async function main() {
   const rrd = await fetch(url + rrdHref);
   check(rrd.status === 200 && (await rrd.arrayBuffer()).byteLength > 0, "the recording download link gives the .rrd");
   check(!(await firstRow.locator("button", { hasText: "Cancel" }).isVisible()), "a finished job offers no cancel");
+  if (config.viewer) {
+    check(
+      liveHref === `/viewer/?url=${encodeURIComponent(grpcUrl)}`,
+      "while the job ran its row offered the live 3D view on the gRPC stream",
+      `${liveHref}`,
+    );
+    check(!(await firstRow.locator("a.live").isVisible()), "a finished job no longer offers the live view");
+  }
+  check(
+    (await page.textContent("#live3d-command")) === `rerun --connect ${grpcUrl}`,
+    "the page shows the command that opens the live stream in the native viewer",
+  );
+
+  // The Eq. 1–4 estimate of the job's design, dashed on the leakage chart.
+  const jobDesign = (await (await fetch(`${url}/api/jobs/${firstId}`)).json()).design;
+  const est = (
+    await (
+      await fetch(url + "/api/analytic", {
+        method: "POST",
+        headers: { "content-type": "application/json" },
+        body: JSON.stringify({ design: jobDesign }),
+      })
+    ).json()
+  ).estimate;
+  await until("the analytic line", async () => (await chart.getAttribute("data-analytic")) === "1");
+  const dashed = await chart.evaluate((fig) => {
+    const u = fig.uplot;
+    const i = u.series.findIndex((s) => String(s.label).startsWith("Eq. 1–4"));
+    if (i < 0) return null;
+    const ys = u.data[i].map((v, k) => [u.data[0][k], v]).filter(([, v]) => v != null);
+    return { label: u.series[i].label, dash: u.series[i].dash, first: ys[0], last: ys[ys.length - 1] };
+  });
+  check(dashed && Array.isArray(dashed.dash) && dashed.dash.length > 0, "the leakage chart has a dashed Eq. 1–4 series", JSON.stringify(dashed));
+  const wantEnd = est.leakage_rate_g_per_s * jobDesign.run.duration_s;
+  check(
+    dashed.first[0] === 0 &&
+      dashed.first[1] === 0 &&
+      Math.abs(dashed.last[0] - jobDesign.run.duration_s) < 1e-12 &&
+      Math.abs(dashed.last[1] - wantEnd) <= 1e-9 * Math.max(1, Math.abs(wantEnd)),
+    "the dashed line is φ_l·t of the job's own design (from /api/analytic)",
+    `${JSON.stringify(dashed)} vs rate ${est.leakage_rate_g_per_s} g/s`,
+  );
+  const legendText = await chart.locator(".u-legend").textContent();
+  check(legendText.includes(`Eq. 1–4 · ${dashed.label.split(" · ").slice(1).join(" · ")}`), "the legend names the analytic line");
+
+  // The parts as STL: listed in the row, downloaded by the browser, binary STL.
+  const stl = firstRow.locator("details.stl");
+  await stl.waitFor({ state: "visible", timeout: 10000 });
+  await stl.locator("summary").focus();
+  await page.keyboard.press("Enter");
+  const stlLinks = stl.locator("a");
+  await stlLinks.first().waitFor({ state: "visible" });
+  const stlNames = await stlLinks.allTextContents();
+  check(
+    ["bit.stl", "sheath.stl"].every((n) => stlNames.includes(n)),
+    "the row lists the job's parts as STL (opened from the keyboard)",
+    stlNames.join(", "),
+  );
+  const isBinaryStl = (b) => b.length >= 84 && b.length === 84 + 50 * b.readUInt32LE(80) && b.readUInt32LE(80) > 0;
+  const [download] = await Promise.all([
+    page.waitForEvent("download"),
+    stlLinks.filter({ hasText: "sheath.stl" }).click(),
+  ]);
+  const downloaded = fs.readFileSync(await download.path());
+  check(isBinaryStl(downloaded), "the sheath.stl link downloads a binary STL", `${downloaded.length} bytes`);
+  check(download.suggestedFilename().endsWith("sheath.stl"), "the download is named after the part", download.suggestedFilename());
+  for (const a of await stlLinks.all()) {
+    const href = await a.getAttribute("href");
+    const r = await fetch(url + href);
+    const b = Buffer.from(await r.arrayBuffer());
+    if (!(r.status === 200 && isBinaryStl(b))) throw new Failure(`${href}: HTTP ${r.status}, ${b.length} bytes, not a binary STL`);
+  }
+  ok("every STL link gives a binary STL (84 + 50 n bytes)");
+  const noPart = await fetch(`${url}/api/jobs/${firstId}/stl/..%2Fdesign.json`);
+  check(noPart.status === 404, "a file that is not one of the parts is not served", `HTTP ${noPart.status}`);
   await shot("04-first-done.png");
 
   // The 3D view: the row's link opens the job's recording in Rerun's web viewer, in a new tab
   // (a binary built without the `viewer` feature must not offer it).
   phase = "viewer";
-  const view = firstRow.locator("a", { hasText: "3D" });
+  const view = firstRow.locator("a.viewer-link:not(.live)");
   const hasViewer = (await (await fetch(url + "/dashboard.json")).json()).viewer === true;
   if (!hasViewer) {
     check(!(await view.isVisible()), "without the viewer feature no 3D link is offered");
@@ -299,8 +399,11 @@ async function main() {
     "both jobs are ticked",
   );
   await until("two series in the charts", async () => (await chart.getAttribute("data-series")) === "2");
-  const legendEntries = await chart.locator(".u-legend .u-series").count();
+  const gapChart = page.locator('figure.chart[data-metric="gap_mass_g"]');
+  const legendEntries = await gapChart.locator(".u-legend .u-series").count();
   check(legendEntries === 3, "the legend names both jobs (and the time axis)", `${legendEntries} entries`);
+  await until("both analytic lines", async () => (await chart.getAttribute("data-analytic")) === "2");
+  ok("each charted job has its own dashed Eq. 1–4 line");
   const secondRow = page.locator(`#jobs-body tr[data-id="${secondId}"]`);
   await until(
     "the second job to finish",
@@ -323,13 +426,127 @@ async function main() {
   ok("an unticked finished job comes back with all its samples");
   await shot("05-overlay.png");
 
-  // Third job: cancelled while queued or running.
-  phase = "cancel";
+  // A sweep from the page: the design in the form (2 ms), helix angle × keyways.
+  phase = "sweep-invalid";
+  await duration.fill("0.002");
+  await page.locator("#sweep-path-0").focus();
+  await page.selectOption("#sweep-path-0", "sheath.surface.helix_angle_deg");
+  await page.fill("#sweep-values-0", "7, 50");
+  await page.click("#sweep-submit");
+  const sweepError = page.locator("#sweep-error-0");
+  await sweepError.waitFor({ state: "visible", timeout: 10000 });
+  check(
+    /^value 2 \(50\): /.test(await sweepError.textContent()),
+    "a refused sweep value is named next to its input (vary.PATH[1])",
+    await sweepError.textContent(),
+  );
+  check((await page.getAttribute("#sweep-values-0", "aria-invalid")) === "true", "the refused values input is marked invalid");
+  check(await page.evaluate(() => document.activeElement.id === "sweep-values-0"), "the refused values input gets the focus");
+  check((await page.locator("#sweeps-body tr").count()) === 0, "a refused sweep queues nothing");
+  await shot("08-sweep-error.png", false);
+  phase = "sweep";
+  await page.fill("#sweep-values-0", "7, 14");
+  await page.locator("#sweep-path-1").focus();
+  await page.selectOption("#sweep-path-1", "bit.interface.keyways");
+  await page.fill("#sweep-values-1", "12, 18");
+  await page.focus("#sweep-values-1");
+  await page.keyboard.press("Tab");
+  check(await page.evaluate(() => document.activeElement.id === "sweep-submit"), "the sweep's button follows its inputs in the tab order");
+  await page.keyboard.press("Enter");
+  const sweepRows = page.locator("#sweeps-body tr");
+  await until("the sweep's row", async () => (await sweepRows.count()) === 1);
+  check(await sweepError.isHidden(), "the accepted sweep clears the error");
+  const sweepId = await sweepRows.first().getAttribute("data-id");
+  const sweepRow = page.locator(`#sweeps-body tr[data-id="${sweepId}"]`);
+  const effect = page.locator('#effect-plots figure.chart[data-metric="leakage_g"]');
+  await effect.waitFor();
+  check((await page.locator("#effect-plots figure.chart canvas").count()) === 3, "three effect plots: leakage, torque, axial force");
+  check((await effect.getAttribute("data-series")) === "2", "one series per value of the second varied parameter");
+  const effectLegend = await effect.locator(".u-legend").textContent();
+  check(effectLegend.includes("keyways = 12") && effectLegend.includes("keyways = 18"), "the legend names the keyway counts", effectLegend);
+  const sweepPoints = new Set();
+  let shotSweep = false;
+  await until(
+    "the sweep's four jobs",
+    async () => {
+      const n = Number((await effect.getAttribute("data-points")) || 0);
+      sweepPoints.add(n);
+      if (n > 0 && n < 4 && !shotSweep) {
+        shotSweep = true;
+        await shot("09-sweep-running.png");
+      }
+      const st = await sweepRow.getAttribute("data-status");
+      if (st !== "running" && st !== "queued" && st !== "done") throw new Failure(`the sweep ended ${st}`);
+      return st === "done" && n === 4;
+    },
+    4 * JOB_TIMEOUT_MS,
+    300,
+  );
+  const partial = [...sweepPoints].filter((n) => n > 0 && n < 4);
+  check(partial.length >= 1, "the effect plots gained points as the sweep's jobs finished", `point counts seen: ${[...sweepPoints].join(", ")}`);
+  const report = await (await fetch(`${url}/api/sweeps/${sweepId}`)).json();
+  const effectData = await page.evaluate(() =>
+    [...document.querySelectorAll("#effect-plots figure.chart")].map((f) => ({ metric: f.dataset.metric, data: f.uplot.data })),
+  );
+  const byMetric = Object.fromEntries(effectData.map((e) => [e.metric, e.data]));
+  const agree = ["leakage_g", "mean_torque_Nm", "mean_axial_force_N"].every((m) => {
+    const d = byMetric[m];
+    if (!d || JSON.stringify(d[0]) !== "[7,14]") return false;
+    return report.jobs.every((j) => {
+      const xi = d[0].indexOf(j.point["sheath.surface.helix_angle_deg"]);
+      const si = 1 + [12, 18].indexOf(j.point["bit.interface.keyways"]);
+      return j.summary && d[si][xi] === j.summary[m];
+    });
+  });
+  check(agree, "the effect plots show each job's summary against the helix angle", JSON.stringify(byMetric));
+  const sweepCsv = await (await fetch(url + (await sweepRow.locator("a", { hasText: "CSV" }).getAttribute("href")))).text();
+  check(sweepCsv.split("\n").filter(Boolean).length === 5, "the sweep's CSV link gives its table (a header and four rows)");
+  await shot("10-sweep-done.png");
+
+  // A second sweep, cancelled from its row.
+  phase = "sweep-cancel";
   await duration.fill("0.05");
+  await page.selectOption("#sweep-path-1", "");
+  await page.selectOption("#sweep-path-0", "run.seed");
+  await page.fill("#sweep-values-0", "1, 2");
+  await page.click("#sweep-submit");
+  await until("the second sweep's row", async () => (await sweepRows.count()) === 2);
+  const sweep2 = await sweepRows.first().getAttribute("data-id");
+  check(sweep2 !== sweepId, "the new sweep is listed first and plotted");
+  const sweep2Row = page.locator(`#sweeps-body tr[data-id="${sweep2}"]`);
+  await sweep2Row.locator("button", { hasText: "Cancel" }).click();
+  await until("the second sweep to be cancelled", async () => (await sweep2Row.getAttribute("data-status")) === "cancelled", 60000, 200);
+  ok("the sweep's cancel button cancels its jobs");
+  await sweepRow.locator("button", { hasText: "Plot" }).click();
+  await until("the first sweep plotted again", async () => (await effect.getAttribute("data-sweep")) === sweepId);
+  ok("a sweep's Plot button brings back its effect plots");
+
+  // Third job: the live 3D view while it runs, then cancelled.
+  phase = "live-viewer";
   await page.click("#submit");
-  await until("the third job's row", async () => (await rows.count()) === 3);
+  await until("the third job's row", async () => (await rows.count()) === 2 + 4 + 2 + 1);
   const thirdId = await rows.first().getAttribute("data-id");
   const thirdRow = page.locator(`#jobs-body tr[data-id="${thirdId}"]`);
+  if (config.viewer) {
+    const live = thirdRow.locator("a.live");
+    await live.waitFor({ state: "visible", timeout: 60000 });
+    const [viewer] = await Promise.all([context.waitForEvent("page"), live.click()]);
+    viewer.on("pageerror", (e) => consoleErrors.push(`[viewer] uncaught: ${e.message}`));
+    await viewer.waitForLoadState("domcontentloaded");
+    check(
+      new URL(viewer.url()).searchParams.get("url") === grpcUrl,
+      "the live link opens the viewer with the gRPC url",
+      viewer.url(),
+    );
+    await until("the viewer to connect to the gRPC endpoint", async () => requests.some((r) => r.startsWith(grpcOrigin + "/")), 120000, 250);
+    ok("the viewer connected to the server's Rerun gRPC endpoint while the job ran");
+    check((await thirdRow.getAttribute("data-status")) === "running", "the job was still running");
+    await viewer.waitForTimeout(5000);
+    await viewer.screenshot({ path: path.join(artifacts, "11-live-viewer.png") });
+    await viewer.close();
+    await page.bringToFront();
+  }
+  phase = "cancel";
   await thirdRow.locator("button", { hasText: "Cancel" }).click();
   await until(
     "the third job to be cancelled",
@@ -354,9 +571,94 @@ async function main() {
   });
   check(overflow.by <= 1, "at 420 px the page is no wider than the screen", `${overflow.by} px too wide: ${overflow.wide.join(", ")}`);
 
-  const failedHere = failedRequests.filter((u) => u.startsWith(url));
+  // A server with --token-file: the page says a token is needed, refuses to submit without
+  // the right one, and works (submit, live stream, cancel) once it is entered.
+  phase = "token";
+  const tokenData = fs.mkdtempSync(path.join(os.tmpdir(), "sealdem-browser-token-"));
+  cleanups.push(() => fs.rmSync(tokenData, { recursive: true, force: true }));
+  const secret = "browser-test-token-5d1e";
+  fs.writeFileSync(path.join(tokenData, "token"), `${secret}\n`);
+  const tokenServer = await startServer(bin, path.join(tokenData, "data"), path.join(artifacts, "server-token.log"), {
+    args: ["--token-file", path.join(tokenData, "token")],
+  });
+  const tconfig = await (await fetch(tokenServer.url + "/dashboard.json")).json();
+  check(tconfig.token_required === true, "/dashboard.json says the token server needs a token");
+  const tcontext = await browser.newContext({ viewport: { width: 1280, height: 800 } });
+  cleanups.push(() => tcontext.close());
+  tcontext.on("console", (m) => {
+    if (m.type() !== "error") return;
+    // Chromium logs each refused request; those are the point of this step.
+    if (/status of 401/.test(m.text())) return;
+    consoleErrors.push(`[token] ${m.text()}`);
+  });
+  tcontext.on("requestfailed", (r) => failedRequests.push(r.url()));
+  const tpage = await tcontext.newPage();
+  tpage.on("pageerror", (e) => consoleErrors.push(`[token] uncaught: ${e.message}`));
+  await tpage.goto(tokenServer.url + "/");
+  await tpage.waitForFunction(() => !document.getElementById("submit").disabled);
+  const tokenNote = tpage.locator("#token-note");
+  check(
+    (await tpage.locator("#token-panel").evaluate((d) => d.open)) &&
+      /needs an access token/.test(await tokenNote.textContent()) &&
+      (await tokenNote.evaluate((e) => e.classList.contains("error"))),
+    "without a token the page says at once that this server needs one",
+    await tokenNote.textContent(),
+  );
+  await tpage.fill('input[data-path="run.duration_s"]', "0.05");
+  await tpage.click("#submit");
+  await until("the refusal", async () => /needs an access token/.test(await tpage.textContent("#submit-status")));
+  check((await tpage.locator("#jobs-body tr").count()) === 0, "without the token nothing is queued, and the page says why");
+  await tpage.fill("#token-input", "not-the-token");
+  await tpage.click("#token-form button[type=submit]");
+  await tpage.click("#submit");
+  await until("the wrong token refused", async () => /refused this token/.test(await tokenNote.textContent()));
+  check((await tpage.locator("#jobs-body tr").count()) === 0, "a wrong token is refused with a clear message");
+  await tpage.screenshot({ path: path.join(artifacts, "12-token-needed.png") });
+  await tpage.fill("#token-input", secret);
+  await tpage.focus("#token-input");
+  await tpage.keyboard.press("Enter");
+  await until("the token saved", async () => /Saved/.test(await tokenNote.textContent()));
+  await tpage.click("#submit");
+  const trows = tpage.locator("#jobs-body tr");
+  await until("the job queued with the token", async () => (await trows.count()) === 1, 10000);
+  ok("with the token entered the job is queued");
+  const tchart = tpage.locator('figure.chart[data-metric="leakage_g"]');
+  await until(
+    "live samples over the WebSocket with ?access_token",
+    async () => Number((await tchart.getAttribute("data-points").catch(() => null)) || 0) > 0,
+    JOB_TIMEOUT_MS,
+    250,
+  );
+  ok("the live stream works with the token");
+  const trow = trows.first();
+  await trow.locator("button", { hasText: "Cancel" }).click();
+  await until("the token job cancelled", async () => (await trow.getAttribute("data-status")) === "cancelled", 60000, 200);
+  ok("cancelling works with the token");
+  await tpage.screenshot({ path: path.join(artifacts, "13-token-works.png") });
+  await tcontext.close();
+
+  // A binary without the dashboard's files (here: SEALDEM_WEB_DIR naming an empty folder,
+  // which takes the same path as a build whose web/dist was missing).
+  phase = "not-built";
+  const emptyWeb = fs.mkdtempSync(path.join(os.tmpdir(), "sealdem-browser-noweb-"));
+  cleanups.push(() => fs.rmSync(emptyWeb, { recursive: true, force: true }));
+  const bare = await startServer(bin, path.join(emptyWeb, "data"), path.join(artifacts, "server-not-built.log"), {
+    webDir: path.join(emptyWeb, "web"),
+  });
+  const bareRoot = await fetch(bare.url + "/");
+  const bareText = await bareRoot.text();
+  check(
+    bareRoot.status === 503 && bareText.includes("Dashboard not built") && bareText.includes("scripts/web-build"),
+    "without the built files / says 'Dashboard not built' and how to build it",
+    `HTTP ${bareRoot.status}`,
+  );
+  check((await fetch(bare.url + "/api/health")).status === 200, "without the built files the API still answers");
+  bare.child.kill("SIGTERM");
+  tokenServer.child.kill("SIGTERM");
+
+  const failedHere = failedRequests.filter((u) => u.startsWith(url + "/") || u.startsWith(tokenServer.url + "/"));
   check(failedHere.length === 0, "no request to this server failed", failedHere.join(" | "));
-  const failedElsewhere = failedRequests.filter((u) => !u.startsWith(url));
+  const failedElsewhere = failedRequests.filter((u) => !u.startsWith(url + "/") && !u.startsWith(tokenServer.url + "/"));
   check(
     viewerFetchErrors.length <= failedElsewhere.length,
     "the viewer's fetch errors are all requests to other hosts (offline)",

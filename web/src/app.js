@@ -1,10 +1,12 @@
 // The dashboard page: the design form (from the presets), the instant analytic estimate,
-// job submission, the jobs list and the live charts.
+// job submission, the jobs list and the live charts, sweeps with their effect plots, the
+// live 3D view's endpoint, the access token.
 
 import { ApiError, getJson, onUnauthorized, postJson, setToken, token } from "./api.js";
 import { Charts } from "./charts.js";
 import { DesignForm, collectChoices } from "./form.js";
 import { JobList } from "./jobs.js";
+import { SweepPanel, numericPaths } from "./sweeps.js";
 
 const $ = (id) => document.getElementById(id);
 const ESTIMATE_DELAY_MS = 350;
@@ -34,23 +36,56 @@ const jobs = new JobList(
   say,
 );
 
+const sweeps = new SweepPanel(
+  {
+    form: $("sweep-form"),
+    axes: [0, 1].map((i) => ({ path: $(`sweep-path-${i}`), values: $(`sweep-values-${i}`), error: $(`sweep-error-${i}`) })),
+    errors: $("sweep-errors"),
+    button: $("sweep-submit"),
+    status: $("sweep-status"),
+    tbody: $("sweeps-body"),
+    table: $("sweeps-table"),
+    empty: $("sweeps-empty"),
+    plots: $("effect-plots"),
+    plotEmpty: $("effect-empty"),
+    plotTitle: $("effect-title"),
+    xRow: $("effect-x-row"),
+    xSelect: $("effect-x"),
+  },
+  {
+    design: () => (form ? form.value() : {}),
+    paths: () => (form ? numericPaths(form.value()) : []),
+    designErrors: (fields) => showFormErrors(fields),
+    say,
+    submitted: () => jobs.refresh().catch(() => {}),
+  },
+);
+
 // --- access token -----------------------------------------------------------------
 
-onUnauthorized(() => {
-  const panel = $("token-panel");
-  panel.open = true;
-  $("token-note").textContent = token()
-    ? "The server refused this token: enter the right one."
-    : "This server needs an access token for submitting, cancelling and the live view.";
+function askForToken(text) {
+  $("token-panel").open = true;
+  $("token-note").textContent = text;
   $("token-note").classList.add("error");
+  $("token-panel").classList.add("needed");
+}
+
+onUnauthorized(() => {
+  askForToken(
+    token()
+      ? "The server refused this token: enter the right one."
+      : "This server needs an access token for submitting, cancelling and the live view: enter it here.",
+  );
 });
 
 $("token-input").value = token();
 $("token-form").addEventListener("submit", (e) => {
   e.preventDefault();
-  setToken($("token-input").value.trim());
-  $("token-note").textContent = "Saved in this browser.";
+  const t = $("token-input").value.trim();
+  setToken(t);
+  $("token-note").textContent = t ? "Saved in this browser." : "No token saved.";
   $("token-note").classList.remove("error");
+  $("token-panel").classList.remove("needed");
 });
 $("token-clear").addEventListener("click", () => {
   setToken("");
@@ -207,6 +242,7 @@ async function health() {
 async function poll() {
   try {
     await jobs.refresh();
+    await sweeps.refresh();
     banner("");
   } catch (e) {
     banner(`Cannot read the jobs list: ${e.message}. Retrying…`);
@@ -232,22 +268,50 @@ async function start() {
   select.value = names.includes("quick") ? "quick" : names[0];
   select.disabled = false;
   select.addEventListener("change", () => loadPreset(select.value));
+  let config = {};
   try {
-    jobs.viewer = Boolean((await getJson("/dashboard.json")).viewer);
+    config = await getJson("/dashboard.json");
   } catch {
-    jobs.viewer = false;
+    config = {};
+  }
+  jobs.viewer = Boolean(config.viewer);
+  jobs.grpcUrl = config.rerun_grpc_url || null;
+  showLive3d(config);
+  if (config.token_required && !token()) {
+    askForToken("This server needs an access token for submitting, cancelling and the live view: enter it here.");
   }
   form = new DesignForm($("fields"), collectChoices(presets), () => scheduleEstimate());
   loadPreset(select.value);
+  sweeps.refreshPaths();
   $("submit").disabled = false;
   try {
     await jobs.refresh();
     // Chart the newest job on arrival, so a reload shows where things were.
     if (jobs.order.length > 0) jobs.tick(jobs.order[0]);
+    await sweeps.refresh();
   } catch (e) {
     banner(`Cannot read the jobs list: ${e.message}. Retrying…`);
   }
   setTimeout(poll, POLL_MS);
+}
+
+/** Where live 3D comes from: the server's Rerun gRPC endpoint, in the page or a native viewer. */
+function showLive3d(config) {
+  const p = $("live3d");
+  const url = config.rerun_grpc_url;
+  if (!url) {
+    p.textContent = config.viewer
+      ? "Live 3D: start the server with --rerun-grpc-port to watch jobs while they run; a finished job's 3D link opens its recording."
+      : "3D: this binary has no web viewer (feature viewer); download a recording and open it with rerun.";
+    return;
+  }
+  const cmd = `rerun --connect ${url}`;
+  const code = Object.assign(document.createElement("code"), { id: "live3d-command", textContent: cmd });
+  p.replaceChildren(
+    `Live 3D: running jobs stream to ${url}${config.viewer ? " (their 3D live link opens it in the page)" : ""}. ` +
+      "In the native viewer (rerun-sdk 0.36.3): ",
+    code,
+  );
 }
 
 health();

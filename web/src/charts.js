@@ -1,7 +1,8 @@
 // The four series of spec §3 (leakage, gap mass, drive torque, axial force) against
 // simulated time, one uPlot chart each, with every ticked job overlaid in its own colour.
 // Jobs sample at their own times, so their columns are aligned with uPlot.join and the
-// lines span the gaps this leaves.
+// lines span the gaps this leaves. On the leakage chart each job with an Eq. 1–4 estimate
+// also gets it as a dashed line in its colour (φ_l t over the job's duration).
 
 import uPlot from "./uPlot.esm.js";
 
@@ -13,6 +14,9 @@ export const METRICS = [
 ];
 
 const HEIGHT = 220;
+/** The chart the analytic estimate is drawn on, and its legend prefix. */
+export const ANALYTIC_METRIC = "leakage_g";
+export const ANALYTIC_LABEL = "Eq. 1–4";
 
 function fmt(v, digits = 4) {
   if (v == null || !Number.isFinite(v)) return "–";
@@ -71,7 +75,7 @@ export class Charts {
   }
 
   draw() {
-    const shape = this.jobs.map((j) => `${j.id}|${j.label}|${j.color}`).join(",");
+    const shape = this.jobs.map((j) => `${j.id}|${j.label}|${j.color}|${j.analytic ? 1 : 0}`).join(",");
     this.empty.hidden = this.jobs.length > 0;
     if (shape !== this.shape) {
       for (const p of this.plots) p.plot.destroy();
@@ -83,12 +87,15 @@ export class Charts {
         const cell = document.createElement("figure");
         cell.className = "chart";
         cell.dataset.metric = m.key;
+        cell.dataset.analytic = String(this.analyticJobs(m).length);
         this.root.append(cell);
         this.plots.push({ metric: m, cell, plot: null });
       }
       const w = this.width();
       for (const p of this.plots) {
         p.plot = new uPlot(this.options(p.metric, w), this.data(p.metric), p.cell);
+        // For the browser test: the chart's series and data.
+        p.cell.uplot = p.plot;
       }
     } else {
       for (const p of this.plots) p.plot.setData(this.data(p.metric));
@@ -98,6 +105,10 @@ export class Charts {
       p.cell.dataset.series = String(this.jobs.length);
       p.cell.dataset.points = String(points);
     }
+  }
+
+  analyticJobs(metric) {
+    return metric.key === ANALYTIC_METRIC ? this.jobs.filter((j) => j.analytic) : [];
   }
 
   options(metric, width) {
@@ -121,12 +132,22 @@ export class Charts {
           points: { size: 5 },
           value: (u, v) => fmt(v),
         })),
+        ...this.analyticJobs(metric).map((j) => ({
+          label: `${ANALYTIC_LABEL} · ${j.label}`,
+          stroke: j.color,
+          width: 1.5,
+          dash: [8, 5],
+          spanGaps: true,
+          points: { show: false },
+          value: (u, v) => fmt(v),
+        })),
       ],
     };
   }
 
   data(metric) {
     const tables = this.jobs.map((j) => [j.data.t_s.slice(), j.data[metric.key].slice()]);
+    for (const j of this.analyticJobs(metric)) tables.push([j.analytic.t_s.slice(), j.analytic[metric.key].slice()]);
     return tables.length === 1 ? tables[0] : uPlot.join(tables);
   }
 }

@@ -1,7 +1,9 @@
 // The jobs list: one row per job (status, progress, ETA, particles, wall time, cancel,
-// downloads), kept up to date from GET /api/jobs and, for ticked jobs, from their live
-// WebSocket, whose samples feed the charts. A finished job's series comes from
-// GET /api/jobs/{id}/series instead.
+// downloads: CSV, recording, the parts as STL; the 3D view, live from the server's Rerun
+// gRPC endpoint while the job runs, from its recording after), kept up to date from
+// GET /api/jobs and, for ticked jobs, from their live WebSocket, whose samples feed the
+// charts. A finished job's series comes from GET /api/jobs/{id}/series instead. Each ticked
+// job's Eq. 1–4 estimate (POST /api/analytic with its design) goes on the leakage chart.
 
 import { getJson, postJson, liveUrl } from "./api.js";
 
@@ -50,6 +52,12 @@ export class JobList {
     this.viewer = false;
     /** finished jobs whose full record (with the summary) was asked for */
     this.details = new Set();
+    /** the Rerun gRPC endpoint running jobs stream to (null: none), from /dashboard.json */
+    this.grpcUrl = null;
+    /** job id → its Eq. 1–4 line {rate_g_per_s, duration_s}, or "pending" */
+    this.analytic = new Map();
+    /** job id → its STL parts [{name, file, url, bytes}] */
+    this.parts = new Map();
   }
 
   /** Reads the list from the server and updates the rows. */
@@ -78,6 +86,12 @@ export class JobList {
             this.renderRow(j.id);
           })
           .catch(() => this.details.delete(j.id));
+        getJson(`/api/jobs/${j.id}/stl`)
+          .then((r) => {
+            this.parts.set(j.id, r.parts || []);
+            this.renderRow(j.id);
+          })
+          .catch(() => {});
       }
     }
     for (const id of [...this.jobs.keys()]) {
@@ -108,7 +122,27 @@ export class JobList {
       this.paintSwatch(id);
     }
     this.follow(id);
+    this.loadAnalytic(id);
     this.updateCharts();
+  }
+
+  /** Reads the job's design and asks for its Eq. 1–4 estimate (once per job). */
+  loadAnalytic(id) {
+    if (this.analytic.has(id)) return;
+    this.analytic.set(id, "pending");
+    getJson(`/api/jobs/${id}`)
+      .then(async (job) => {
+        const r = await postJson("/api/analytic", { design: job.design });
+        this.analytic.set(id, {
+          rate_g_per_s: r.estimate.leakage_rate_g_per_s,
+          duration_s: job.design && job.design.run ? job.design.run.duration_s : job.duration_s,
+        });
+        this.updateCharts();
+      })
+      .catch((e) => {
+        this.analytic.delete(id);
+        this.say(`Eq. 1–4 estimate of ${this.label(id)}: ${e.message}`, true);
+      });
   }
 
   untick(id) {
@@ -135,12 +169,22 @@ export class JobList {
     this.charts.setJobs(
       this.ticked
         .filter((id) => this.jobs.has(id))
-        .map((id) => ({
-          id,
-          label: this.label(id),
-          color: this.colors.get(id),
-          data: this.seriesOf(id),
-        })),
+        .map((id) => {
+          const a = this.analytic.get(id);
+          const j = this.jobs.get(id);
+          const duration = (a && a.duration_s) || (j && j.duration_s);
+          return {
+            id,
+            label: this.label(id),
+            color: this.colors.get(id),
+            data: this.seriesOf(id),
+            // φ_l t from 0 to the job's duration: a straight line.
+            analytic:
+              a && a !== "pending" && Number.isFinite(a.rate_g_per_s) && duration > 0
+                ? { t_s: [0, duration], leakage_g: [0, a.rate_g_per_s * duration], rate_g_per_s: a.rate_g_per_s }
+                : null,
+          };
+        }),
     );
   }
 
@@ -281,6 +325,17 @@ export class JobList {
       className: "viewer-link",
       title: "open the recording in the Rerun web viewer (new tab)",
     });
+    // While it runs: the viewer connected to the server's Rerun gRPC endpoint (set in renderRow).
+    const liveView = el("a", {
+      textContent: "3D live",
+      target: "_blank",
+      rel: "noopener",
+      className: "viewer-link live",
+      title: "watch the run in the Rerun web viewer, streamed as it is computed (new tab)",
+    });
+    const stlList = el("ul");
+    const stl = el("details", { className: "stl" }, el("summary", { textContent: "STL" }), stlList);
+    stl.hidden = true;
     const tr = el(
       "tr",
       {},
@@ -291,10 +346,10 @@ export class JobList {
       eta,
       particles,
       wall,
-      el("td", { className: "actions" }, cancel, csv, rrd, view),
+      el("td", { className: "actions" }, cancel, csv, rrd, view, liveView, stl),
     );
     tr.dataset.id = id;
-    const r = { tr, check, swatch, checkLabel, name, error, status, bar, pct, eta, particles, wall, cancel, csv, rrd, view };
+    const r = { tr, check, swatch, checkLabel, name, error, status, bar, pct, eta, particles, wall, cancel, csv, rrd, view, liveView, stl, stlList, stlShown: "" };
     this.rows.set(id, r);
     return r;
   }
@@ -334,6 +389,23 @@ export class JobList {
     r.csv.hidden = j.status === "queued";
     r.rrd.hidden = j.status !== "done";
     r.view.hidden = j.status !== "done" || !this.viewer;
+    const live = this.viewer && this.grpcUrl && j.status === "running";
+    r.liveView.hidden = !live;
+    if (live) r.liveView.href = `/viewer/?url=${encodeURIComponent(this.grpcUrl)}`;
+    else r.liveView.removeAttribute("href");
+    const parts = this.parts.get(id) || [];
+    const shown = parts.map((p) => p.url).join(" ");
+    if (shown !== r.stlShown) {
+      r.stlShown = shown;
+      r.stlList.replaceChildren(
+        ...parts.map((p) => {
+          const a = el("a", { href: p.url, textContent: p.file, title: `binary STL, ${Math.max(1, Math.round(p.bytes / 1024))} kB` });
+          a.setAttribute("download", `${id.slice(0, 8)}-${p.file}`);
+          return el("li", {}, a);
+        }),
+      );
+    }
+    r.stl.hidden = parts.length === 0;
     r.check.checked = this.ticked.includes(id);
     this.paintSwatch(id);
   }
