@@ -26,7 +26,20 @@ fn status_bytes(key: &str) -> Option<u64> {
     Some(kb * 1024)
 }
 
-fn machine() -> serde_json::Value {
+/// CPU time used so far by all threads of this process, seconds (the sum of the first
+/// field of every `/proc/self/task/*/schedstat`, in ns). With the machine shared, CPU time
+/// is the figure that other processes' load does not distort (for one thread).
+pub fn process_cpu_seconds() -> Option<f64> {
+    let mut ns: u64 = 0;
+    for t in std::fs::read_dir("/proc/self/task").ok()? {
+        let path = t.ok()?.path().join("schedstat");
+        let s = std::fs::read_to_string(path).ok()?;
+        ns += s.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(ns as f64 * 1e-9)
+}
+
+pub fn machine() -> serde_json::Value {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
@@ -43,9 +56,10 @@ fn machine() -> serde_json::Value {
     })
 }
 
-fn time_steps(world: &mut World, steps: u64) -> anyhow::Result<(f64, f64)> {
+fn time_steps(world: &mut World, steps: u64) -> anyhow::Result<(f64, f64, Option<f64>)> {
     world.timers = Default::default();
     let mut contacts = 0.0;
+    let cpu0 = process_cpu_seconds();
     let t0 = Instant::now();
     for s in 0..steps {
         world.step().map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -54,11 +68,69 @@ fn time_steps(world: &mut World, steps: u64) -> anyhow::Result<(f64, f64)> {
         }
     }
     let wall = t0.elapsed().as_secs_f64();
+    let cpu = match (cpu0, process_cpu_seconds()) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
     let samples = steps.div_ceil(10).max(1) as f64;
     Ok((
         wall,
         contacts / samples / world.particles.len().max(1) as f64,
+        cpu,
     ))
+}
+
+/// Writes the world's particles as a LAMMPS/LIGGGHTS data file (`atom_style sphere` /
+/// `granular`: id type diameter density x y z, then the velocities section), so that the
+/// peers of `bench/peers.sh` start from exactly the particles sealdem starts from. The box
+/// is the periodic interval along periodic axes and [0, max z + 2 d] along z otherwise.
+pub fn write_peer_data(world: &World, path: &std::path::Path) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    let p = &world.particles;
+    let zmax = p.pos.iter().map(|x| x.z).fold(0.0f64, f64::max);
+    let dmax = 2.0 * p.max_radius();
+    let mut bounds = [(0.0, 0.0); 3];
+    for (a, b) in bounds.iter_mut().enumerate() {
+        *b = world.periodicity.axes[a].unwrap_or((0.0, zmax + 2.0 * dmax));
+    }
+    let mut s = String::new();
+    writeln!(s, "sealdem bench initial state ({} spheres)\n", p.len())?;
+    writeln!(s, "{} atoms\n1 atom types\n", p.len())?;
+    for (a, ax) in ["x", "y", "z"].iter().enumerate() {
+        writeln!(s, "{:.17e} {:.17e} {ax}lo {ax}hi", bounds[a].0, bounds[a].1)?;
+    }
+    writeln!(s, "\nAtoms\n")?;
+    for i in 0..p.len() {
+        let r = p.radius[i];
+        let rho = p.mass[i] / (4.0 / 3.0 * std::f64::consts::PI * r * r * r);
+        let x = p.pos[i];
+        writeln!(
+            s,
+            "{} 1 {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}",
+            i + 1,
+            2.0 * r,
+            rho,
+            x.x,
+            x.y,
+            x.z
+        )?;
+    }
+    writeln!(s, "\nVelocities\n")?;
+    for i in 0..p.len() {
+        let (v, w) = (p.vel[i], p.omega[i]);
+        writeln!(
+            s,
+            "{} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}",
+            i + 1,
+            v.x,
+            v.y,
+            v.z,
+            w.x,
+            w.y,
+            w.z
+        )?;
+    }
+    std::fs::write(path, s).map_err(|e| anyhow::anyhow!("--export-data {}: {e}", path.display()))
 }
 
 pub fn run(
@@ -67,6 +139,7 @@ pub fn run(
     threads: Vec<usize>,
     json_out: bool,
     case: &str,
+    export_data: Option<std::path::PathBuf>,
 ) -> anyhow::Result<i32> {
     if n < 100 {
         anyhow::bail!("--particles: must be at least 100 (got {n})");
@@ -86,6 +159,9 @@ pub fn run(
                 "dilute" => bench::dilute_gas(n, 1),
                 other => anyhow::bail!("--case: unknown case '{other}' (dense, lattice, dilute)"),
             };
+            if let Some(path) = &export_data {
+                write_peer_data(&world, path)?;
+            }
             let mut settle = 0;
             if case_s == "dense" {
                 settle = bench::settle(&mut world, 200_000).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -109,9 +185,10 @@ pub fn run(
             world.as_ref().expect("present").clone()
         };
         let builds0 = w.neighbours.builds;
-        let (wall, cpp) = crate::cli::with_threads(if t == 0 { None } else { Some(t) }, || {
-            time_steps(&mut w, steps)
-        })??;
+        let (wall, cpp, cpu) =
+            crate::cli::with_threads(if t == 0 { None } else { Some(t) }, || {
+                time_steps(&mut w, steps)
+            })??;
         let np = w.particles.len();
         let ps = np as f64 * steps as f64 / wall;
         let used = if t == 0 {
@@ -123,6 +200,8 @@ pub fn run(
             "threads": used,
             "wall_seconds": wall,
             "particle_steps_per_second": ps,
+            "cpu_seconds": cpu,
+            "particle_steps_per_cpu_second": cpu.map(|c| np as f64 * steps as f64 / c),
             "contacts_per_particle": cpp,
             "neighbour_builds": w.neighbours.builds - builds0,
             "stage_seconds": w.timers,

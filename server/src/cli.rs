@@ -181,6 +181,10 @@ pub enum Command {
         /// Bed case: `dense` (settled bed) or `dilute` (5 % solids gas, fully periodic).
         #[arg(long, default_value = "dense")]
         case: String,
+        /// Write the initial (unsettled) particles as a LAMMPS/LIGGGHTS data file here, for
+        /// the side-by-side runs of `bench/peers.sh`.
+        #[arg(long)]
+        export_data: Option<PathBuf>,
     },
 }
 
@@ -333,7 +337,8 @@ pub fn main() -> i32 {
             threads,
             json,
             case,
-        } => crate::bench::run(particles, steps, threads, json, &case),
+            export_data,
+        } => crate::bench::run(particles, steps, threads, json, &case, export_data),
     };
     match r {
         Ok(code) => code,
