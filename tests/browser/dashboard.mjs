@@ -162,8 +162,6 @@ async function main() {
   const viewerFetchErrors = [];
   const failedRequests = [];
   context.on("requestfailed", (r) => failedRequests.push(r.url()));
-  const requests = [];
-  context.on("request", (r) => requests.push(r.url()));
   context.on("console", (m) => {
     if (m.type() !== "error") return;
     const text = m.text();
@@ -538,8 +536,13 @@ async function main() {
       "the live link opens the viewer with the gRPC url",
       viewer.url(),
     );
-    await until("the viewer to connect to the gRPC endpoint", async () => requests.some((r) => r.startsWith(grpcOrigin + "/")), 120000, 250);
-    ok("the viewer connected to the server's Rerun gRPC endpoint while the job ran");
+    await until(
+      "the viewer to connect to the gRPC endpoint",
+      async () => responses.some((r) => r.url.startsWith(grpcOrigin + "/") && r.status === 200),
+      120000,
+      250,
+    );
+    ok("the viewer's gRPC-web call to the server's Rerun endpoint was answered (200) while the job ran");
     check((await thirdRow.getAttribute("data-status")) === "running", "the job was still running");
     await viewer.waitForTimeout(5000);
     await viewer.screenshot({ path: path.join(artifacts, "11-live-viewer.png") });
@@ -561,6 +564,7 @@ async function main() {
   await page.setViewportSize({ width: 420, height: 900 });
   await page.waitForTimeout(300);
   await shot("06-narrow.png");
+  await page.locator("section.sweeps").screenshot({ path: path.join(artifacts, "06b-narrow-sweeps.png") });
   const overflow = await page.evaluate(() => {
     const w = window.innerWidth;
     const wide = [...document.querySelectorAll("body *")]
