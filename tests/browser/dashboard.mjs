@@ -41,12 +41,15 @@ const CHROMIUM_FLAGS = [
   "--enable-unsafe-swiftshader",
   "--ignore-gpu-blocklist",
 ];
-// Whole run: a quick job at 4 ms takes about 20 s on two cores, at 2 ms about 13 s; two of
-// the first, a sweep of four of the second, the viewer twice.
+// Whole run (about 4.5 minutes on the shared two cores): a quick job at 4 ms takes about
+// 20 s, at 1 ms about 10 s; one at 4 ms, one at 2 ms, a sweep of four at 1 ms, the viewer twice.
 const WATCHDOG_MS = 10 * 60 * 1000;
 const JOB_TIMEOUT_MS = 180 * 1000;
 
 let passed = 0;
+const t0 = Date.now();
+/** Prints how long the run has taken so far (the whole test should stay under ~5 minutes). */
+const mark = (what) => console.log(`# ${what} at ${((Date.now() - t0) / 1000).toFixed(0)} s`);
 let failed = 0;
 const cleanups = [];
 
@@ -154,20 +157,33 @@ async function main() {
   const page = await context.newPage();
   // Every console error fails the test, except the 422 answers the two invalid-input steps ask
   // for (Chromium logs each failed response as a console error).
-  // In the viewer's page (a separate tab) only its requests to other hosts may fail: offline,
-  // its web fonts and welcome-screen examples cannot load (deps.md).
+  // In the viewer's page (a separate tab) only its requests to other hosts may fail: its web
+  // fonts, analytics and welcome-screen examples, which its page's CSP refuses (deps.md: and
+  // offline they could not load anyway).
   let phase = "load";
   const consoleErrors = [];
   const viewerNoise = [];
   const viewerFetchErrors = [];
+  const cspRefused = [];
+  const cspRefusedFetches = [];
   const failedRequests = [];
-  context.on("requestfailed", (r) => failedRequests.push(r.url()));
+  const onFailed = (r) => failedRequests.push({ url: r.url(), error: (r.failure() && r.failure().errorText) || "" });
+  context.on("requestfailed", onFailed);
   context.on("console", (m) => {
     if (m.type() !== "error") return;
     const text = m.text();
     const where = m.location().url || "";
     if (m.page() !== page) {
-      if (where && !where.startsWith(url + "/")) {
+      // Chromium's words for what a CSP stopped: "Connecting to 'URL' violates …", "Loading
+      // the stylesheet 'URL' violates …", and for fetch() also "Fetch API cannot load URL.
+      // Refused to connect because it violates the document's Content Security Policy."
+      const refused = /^(?:Connecting to|Loading the [a-z ]+) '([^']+)' violates the following Content Security Policy/.exec(text);
+      const fetchRefused = /^Fetch API cannot load (\S+)\. Refused to connect because it violates the document's Content Security Policy/.exec(text);
+      if (refused && !refused[1].startsWith(url + "/")) {
+        cspRefused.push(refused[1]);
+      } else if (fetchRefused && !fetchRefused[1].startsWith(url + "/")) {
+        cspRefusedFetches.push(fetchRefused[1]);
+      } else if (where && !where.startsWith(url + "/")) {
         viewerNoise.push(`${text} (${where})`);
       } else if (/^TypeError: Failed to fetch/.test(text)) {
         // The viewer's own fetch() of an outside URL: counted against the failed requests
@@ -359,6 +375,7 @@ async function main() {
   // The 3D view: the row's link opens the job's recording in Rerun's web viewer, in a new tab
   // (a binary built without the `viewer` feature must not offer it).
   phase = "viewer";
+  mark("recording viewer");
   const view = firstRow.locator("a.viewer-link:not(.live)");
   const hasViewer = (await (await fetch(url + "/dashboard.json")).json()).viewer === true;
   if (!hasViewer) {
@@ -366,6 +383,12 @@ async function main() {
     console.log("# this binary has no web viewer (feature `viewer` off): the 3D view is not tested");
   } else {
     check(await view.isVisible(), "a finished job offers the 3D view");
+    const viewerCsp = (await fetch(url + "/viewer/")).headers.get("content-security-policy") || "";
+    check(
+      viewerCsp.includes(`connect-src 'self' ${grpcOrigin};`),
+      "the viewer's page may connect only to this server and its Rerun endpoint (CSP)",
+      viewerCsp,
+    );
     const recordingUrl = `${url}/api/jobs/${firstId}/recording.rrd`;
     check(
       (await view.getAttribute("href")) === `/viewer/?url=${encodeURIComponent(recordingUrl)}`,
@@ -378,7 +401,7 @@ async function main() {
     await until("the viewer to fetch the recording", async () => served(`/api/jobs/${firstId}/recording.rrd`), 120000, 250);
     await viewer.locator("canvas").first().waitFor({ timeout: 120000 });
     ok("the viewer loaded its wasm and fetched the recording");
-    await viewer.waitForTimeout(8000);
+    await viewer.waitForTimeout(4000);
     await viewer.screenshot({ path: path.join(artifacts, "07-viewer.png") });
     await viewer.close();
     await page.bringToFront();
@@ -386,6 +409,8 @@ async function main() {
 
   // Second job, submitted from the keyboard, overlaid on the first.
   phase = "second-job";
+  mark("second job");
+  await duration.fill("0.002");
   await page.locator('input[data-path="run.seed"]').fill("2");
   await page.focus("#submit");
   await page.keyboard.press("Enter");
@@ -424,9 +449,10 @@ async function main() {
   ok("an unticked finished job comes back with all its samples");
   await shot("05-overlay.png");
 
-  // A sweep from the page: the design in the form (2 ms), helix angle × keyways.
+  // A sweep from the page: the design in the form (1 ms), helix angle × keyways.
   phase = "sweep-invalid";
-  await duration.fill("0.002");
+  mark("sweep");
+  await duration.fill("0.001");
   await page.locator("#sweep-path-0").focus();
   await page.selectOption("#sweep-path-0", "sheath.surface.helix_angle_deg");
   await page.fill("#sweep-values-0", "7, 50");
@@ -521,6 +547,7 @@ async function main() {
 
   // Third job: the live 3D view while it runs, then cancelled.
   phase = "live-viewer";
+  mark("live viewer");
   await page.click("#submit");
   await until("the third job's row", async () => (await rows.count()) === 2 + 4 + 2 + 1);
   const thirdId = await rows.first().getAttribute("data-id");
@@ -544,7 +571,7 @@ async function main() {
     );
     ok("the viewer's gRPC-web call to the server's Rerun endpoint was answered (200) while the job ran");
     check((await thirdRow.getAttribute("data-status")) === "running", "the job was still running");
-    await viewer.waitForTimeout(5000);
+    await viewer.waitForTimeout(3000);
     await viewer.screenshot({ path: path.join(artifacts, "11-live-viewer.png") });
     await viewer.close();
     await page.bringToFront();
@@ -578,6 +605,7 @@ async function main() {
   // A server with --token-file: the page says a token is needed, refuses to submit without
   // the right one, and works (submit, live stream, cancel) once it is entered.
   phase = "token";
+  mark("token server");
   const tokenData = fs.mkdtempSync(path.join(os.tmpdir(), "sealdem-browser-token-"));
   cleanups.push(() => fs.rmSync(tokenData, { recursive: true, force: true }));
   const secret = "browser-test-token-5d1e";
@@ -595,7 +623,7 @@ async function main() {
     if (/status of 401/.test(m.text())) return;
     consoleErrors.push(`[token] ${m.text()}`);
   });
-  tcontext.on("requestfailed", (r) => failedRequests.push(r.url()));
+  tcontext.on("requestfailed", onFailed);
   const tpage = await tcontext.newPage();
   tpage.on("pageerror", (e) => consoleErrors.push(`[token] uncaught: ${e.message}`));
   await tpage.goto(tokenServer.url + "/");
@@ -660,16 +688,28 @@ async function main() {
   bare.child.kill("SIGTERM");
   tokenServer.child.kill("SIGTERM");
 
-  const failedHere = failedRequests.filter((u) => u.startsWith(url + "/") || u.startsWith(tokenServer.url + "/"));
-  check(failedHere.length === 0, "no request to this server failed", failedHere.join(" | "));
-  const failedElsewhere = failedRequests.filter((u) => !u.startsWith(url + "/") && !u.startsWith(tokenServer.url + "/"));
+  const ours = (u) => u.startsWith(url + "/") || u.startsWith(tokenServer.url + "/");
+  const failedHere = failedRequests.filter((f) => ours(f.url));
+  check(failedHere.length === 0, "no request to this server failed", failedHere.map((f) => `${f.url} ${f.error}`).join(" | "));
+  const failedElsewhere = failedRequests.filter((f) => !ours(f.url));
   check(
-    viewerFetchErrors.length <= failedElsewhere.length,
-    "the viewer's fetch errors are all requests to other hosts (offline)",
-    `${viewerFetchErrors.length} fetch errors, failed elsewhere: ${failedElsewhere.join(" | ")}`,
+    viewerFetchErrors.length <= failedElsewhere.length + cspRefusedFetches.length,
+    "the viewer's fetch errors are all requests to other hosts",
+    `${viewerFetchErrors.length} fetch errors, failed elsewhere: ${failedElsewhere.map((f) => f.url).join(" | ")}`,
   );
+  if (config.viewer) {
+    // The live stream's request ends aborted when its tab closes; everything else the viewer
+    // wanted from another host must have been stopped by its page's CSP, never sent.
+    const sent = failedElsewhere.filter((f) => !f.url.startsWith(grpcOrigin + "/") && !/^csp$|BLOCKED_BY_CSP/i.test(f.error));
+    check(
+      sent.length === 0 && cspRefused.length + cspRefusedFetches.length > 0,
+      "the viewer's page sends nothing to other hosts (its analytics and fonts are refused by its CSP)",
+      `${sent.map((f) => `${f.url} ${f.error}`).join(" | ")}; refused: ${cspRefused.length}`,
+    );
+  }
   check(consoleErrors.length === 0, "no console errors", consoleErrors.join(" | "));
-  const noise = [...viewerNoise, ...viewerFetchErrors, ...failedElsewhere];
+  mark("done");
+  const noise = [...viewerNoise, ...viewerFetchErrors, ...[...cspRefused, ...cspRefusedFetches].map((u) => `refused by CSP: ${u}`), ...failedElsewhere.map((f) => `${f.url} ${f.error}`)];
   if (noise.length > 0) console.log(`# the viewer's offline noise, allowed: ${noise.join(" | ")}`);
 }
 

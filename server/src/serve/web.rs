@@ -159,8 +159,8 @@ mod viewer {
     use std::sync::LazyLock;
 
     use axum::Router;
-    use axum::extract::Path;
-    use axum::http::header;
+    use axum::extract::{Path, State};
+    use axum::http::{HeaderValue, header};
     use axum::response::{IntoResponse, Redirect, Response};
     use axum::routing::get;
     use re_web_viewer_server::WebViewerData;
@@ -178,11 +178,43 @@ mod viewer {
         Router::new()
             // The viewer's page names its files relative to itself: it must be under a slash.
             .route("/viewer", get(|| async { Redirect::permanent("/viewer/") }))
-            .route("/viewer/", get(|| async { file("index.html") }))
+            .route(
+                "/viewer/",
+                get(|State(state): State<AppState>| async move { page(&state) }),
+            )
             .route(
                 "/viewer/{file}",
-                get(|Path(name): Path<String>| async move { file(&name) }),
+                get(
+                    |State(state): State<AppState>, Path(name): Path<String>| async move {
+                        if name == "index.html" {
+                            page(&state)
+                        } else {
+                            file(&name)
+                        }
+                    },
+                ),
             )
+    }
+
+    /// The viewer's page, with a policy that keeps it to this server and its Rerun gRPC
+    /// endpoint: Rerun's page would otherwise send usage analytics to tel.rerun.io and load
+    /// Google's fonts. Its inline scripts stay allowed, and compiling its wasm.
+    fn page(state: &AppState) -> Response {
+        let mut r = file("index.html");
+        let grpc = state
+            .rerun_grpc_url()
+            .and_then(super::grpc_origin)
+            .unwrap_or_default();
+        let csp = format!(
+            "default-src 'self'; script-src 'self' 'unsafe-inline' 'wasm-unsafe-eval'; \
+             style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:; \
+             connect-src 'self' {grpc}; worker-src 'self' blob:; frame-ancestors 'self'; \
+             base-uri 'none'; form-action 'none'"
+        );
+        if let Ok(v) = HeaderValue::from_str(&csp) {
+            r.headers_mut().insert(header::CONTENT_SECURITY_POLICY, v);
+        }
+        r
     }
 
     fn file(name: &str) -> Response {
@@ -227,6 +259,16 @@ mod viewer {
     pub fn router() -> Router<AppState> {
         Router::new()
     }
+}
+
+/// The HTTP origin a viewer reaches a Rerun gRPC URL at: `rerun+http://127.0.0.1:9876/proxy`
+/// → `http://127.0.0.1:9876`.
+#[cfg_attr(not(feature = "viewer"), allow(dead_code))]
+fn grpc_origin(url: &str) -> Option<String> {
+    let rest = url.strip_prefix("rerun+")?;
+    let host = rest.find("://")? + 3;
+    let end = rest[host..].find('/').map_or(rest.len(), |i| host + i);
+    (end > host).then(|| rest[..end].to_string())
 }
 
 /// 64-bit FNV-1a: an ETag only has to change when the bytes do.
@@ -283,6 +325,20 @@ mod tests {
         assert!(text.contains("Dashboard not built"), "{text}");
         assert!(text.contains("scripts/web-build"), "{text}");
         let _ = std::fs::remove_dir(&empty);
+    }
+
+    #[test]
+    fn the_viewer_may_reach_the_grpc_endpoint_at_its_http_origin() {
+        assert_eq!(
+            grpc_origin("rerun+http://127.0.0.1:9876/proxy").as_deref(),
+            Some("http://127.0.0.1:9876")
+        );
+        assert_eq!(
+            grpc_origin("rerun+https://[::1]:9/proxy").as_deref(),
+            Some("https://[::1]:9")
+        );
+        assert_eq!(grpc_origin("http://127.0.0.1:9876/proxy"), None);
+        assert_eq!(grpc_origin("rerun+http:///proxy"), None);
     }
 
     #[test]
