@@ -523,6 +523,14 @@ async function main() {
     });
   });
   check(agree, "the effect plots show each job's summary against the helix angle", JSON.stringify(byMetric));
+  const pointRows = page.locator("#effect-points tbody tr");
+  const firstPoint = report.jobs.find((j) => j.point["sheath.surface.helix_angle_deg"] === 7 && j.point["bit.interface.keyways"] === 12);
+  check(
+    (await pointRows.count()) === 4 &&
+      (await pointRows.first().getAttribute("data-id")) === firstPoint.id &&
+      (await pointRows.first().locator("td").first().textContent()) === "7",
+    "under the plots, a table of the sweep's jobs in plot order",
+  );
   const sweepCsv = await (await fetch(url + (await sweepRow.locator("a", { hasText: "CSV" }).getAttribute("href")))).text();
   check(sweepCsv.split("\n").filter(Boolean).length === 5, "the sweep's CSV link gives its table (a header and four rows)");
   await shot("10-sweep-done.png");

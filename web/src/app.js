@@ -47,6 +47,7 @@ const sweeps = new SweepPanel(
     table: $("sweeps-table"),
     empty: $("sweeps-empty"),
     plots: $("effect-plots"),
+    points: $("effect-points"),
     plotEmpty: $("effect-empty"),
     plotTitle: $("effect-title"),
     xRow: $("effect-x-row"),

@@ -350,6 +350,7 @@ export class SweepPanel {
     const { plots: root, plotEmpty, xRow, xSelect, plotTitle } = this.dom;
     const rep = this.selected && this.reports.get(this.selected);
     if (!rep) {
+      this.dom.points.replaceChildren();
       for (const p of this.plots) p.plot.destroy();
       this.plots = [];
       this.shape = "";
@@ -387,12 +388,48 @@ export class SweepPanel {
     } else {
       for (const p of this.plots) p.plot.setData(this.data(p.metric, L, rep));
     }
+    this.drawTable(rep, L);
     const done = rep.jobs.filter((j) => j.status === "done" && j.summary).length;
     for (const p of this.plots) {
       p.cell.dataset.points = String(done);
       p.cell.dataset.series = String(L.series.length);
       p.cell.dataset.sweep = rep.id;
     }
+  }
+
+  /** The plotted numbers as a table too: exact values, and why a point is missing. */
+  drawTable(rep, L) {
+    const paths = [L.x, ...(L.other ? [L.other] : [])];
+    const head = el(
+      "tr",
+      {},
+      ...paths.map((p) => el("th", { scope: "col", textContent: short(p) })),
+      el("th", { scope: "col", textContent: "Status" }),
+      ...EFFECTS.map((m) => el("th", { scope: "col", className: "num", textContent: `${m.title} [${m.unit}]` })),
+    );
+    const group = (j) => (L.other ? rep.vary[L.other].findIndex((v) => JSON.stringify(v) === JSON.stringify(j.point[L.other])) : 0);
+    const order = (j) => [L.xOf(j.point[L.x]), group(j)];
+    const jobs = [...rep.jobs].sort((a, b) => {
+      const [ax, ag] = order(a);
+      const [bx, bg] = order(b);
+      return ag - bg || ax - bx;
+    });
+    const rows = jobs.map((j) => {
+      const status = el("td", {}, el("span", { className: `badge ${j.status}`, textContent: j.status }));
+      if (j.error) status.append(el("span", { className: "job-error", textContent: j.error }));
+      const tr = el(
+        "tr",
+        {},
+        ...paths.map((p) => el("td", { className: "num", textContent: show(j.point[p]) })),
+        status,
+        ...EFFECTS.map((m) => el("td", { className: "num", textContent: j.summary ? fmt(j.summary[m.key], 4) : "–" })),
+      );
+      tr.dataset.id = j.id;
+      return tr;
+    });
+    const table = el("table", { className: "sweep-points" }, el("thead", {}, head), el("tbody", {}, ...rows));
+    table.setAttribute("aria-label", `the jobs of sweep ${rep.id.slice(0, 8)}`);
+    this.dom.points.replaceChildren(table);
   }
 
   options(metric, L, width) {
