@@ -166,6 +166,31 @@ pub enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// What each reduction of the seal model costs in accuracy: a reference run (dt 10 % of
+    /// Rayleigh, the unsoftened regolith, the smallest periodic sector) and variants
+    /// that each coarsen one reduction, judged by their error in leakage rate, gap mass and
+    /// mean torque against it and charted against CPU time with the Pareto front
+    /// (study.csv, study.json, study.svg; every run's job folder under OUT/runs/, reused
+    /// when the study is run again).
+    Study {
+        /// The base design file (JSON); default: `paper-sim-smooth` shortened so that grains
+        /// leak within 10 ms (0.2 mm sealed section, 0.1 mm entrance, 25–50 µm grains, 15 Pa feed).
+        design: Option<PathBuf>,
+        /// A built-in design as the base instead (see `sealdem presets`).
+        #[arg(long)]
+        preset: Option<String>,
+        /// Override a field of the base design (dotted path, JSON value); may be repeated.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        sets: Vec<String>,
+        #[arg(long, default_value = "out/study")]
+        out: PathBuf,
+        /// Threads of each run (the runs go one after another).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Run only the reference and the variants whose name contains this text.
+        #[arg(long)]
+        only: Option<String>,
+    },
     /// The dense-bed throughput benchmark; prints particle-steps per second.
     Bench {
         #[arg(long, default_value_t = 20_000)]
@@ -318,6 +343,21 @@ pub fn main() -> i32 {
             out,
             threads,
         } => crate::validate::run(json, only.as_deref(), out.as_deref(), threads),
+        Command::Study {
+            design,
+            preset,
+            sets,
+            out,
+            threads,
+            only,
+        } => crate::study_cmd::run(crate::study_cmd::StudyArgs {
+            design: design.as_deref(),
+            preset: preset.as_deref(),
+            sets: &sets,
+            out: &out,
+            threads,
+            only: only.as_deref(),
+        }),
         Command::Stability {
             particles,
             duration_s,

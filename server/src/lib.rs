@@ -11,4 +11,5 @@ pub mod run_cmd;
 pub mod scene_cmd;
 pub mod serve;
 pub mod stability_cmd;
+pub mod study_cmd;
 pub mod validate;

@@ -357,9 +357,20 @@ pub fn dt_convergence() -> Report {
     let units = ["m", "N", "s", ""];
     let mut xs: Vec<Vec<f64>> = vec![Vec::new(); 4];
     let mut ys: Vec<Vec<f64>> = vec![Vec::new(); 4];
+    // The cost of each point: the steps the contact took (its duration over dt), what a
+    // simulation pays per collision for that accuracy.
+    let mut costs: Vec<Vec<f64>> = vec![Vec::new(); 4];
     for (fi, &f) in fracs.iter().enumerate() {
         let pct = 100.0 * f;
-        let mut push = |q: usize, measured: f64, reference: f64| {
+        let steps = |q: usize, h: &HeadOn| {
+            let dt = if q < 3 {
+                f * glass.rayleigh_dt(0.01)
+            } else {
+                f * oxide.rayleigh_dt(2.5e-3)
+            };
+            h.imp.duration() / dt
+        };
+        let mut push = |q: usize, measured: f64, reference: f64, cost: f64| {
             let name = format!("dt_convergence.{}.dt_{pct:.0}pct", keys[q]);
             let row = Row::info(
                 name,
@@ -372,14 +383,17 @@ pub fn dt_convergence() -> Report {
             if err.is_finite() {
                 xs[q].push(pct);
                 ys[q].push((100.0 * err).max(1e-6));
+                costs[q].push(cost);
             }
             row
         };
         match &res[fi] {
             Ok(h) => {
-                rep.rows.push(push(0, h.imp.max_overlap, h.hertz.delta_max));
-                rep.rows.push(push(1, h.imp.max_force, h.hertz.f_max));
-                rep.rows.push(push(2, h.imp.duration(), h.hertz.t_c));
+                let c = steps(0, h);
+                rep.rows
+                    .push(push(0, h.imp.max_overlap, h.hertz.delta_max, c));
+                rep.rows.push(push(1, h.imp.max_force, h.hertz.f_max, c));
+                rep.rows.push(push(2, h.imp.duration(), h.hertz.t_c, c));
             }
             Err(e) => {
                 for key in &keys[..3] {
@@ -392,7 +406,10 @@ pub fn dt_convergence() -> Report {
             }
         }
         match &res[fracs.len() + fi] {
-            Ok(h) => rep.rows.push(push(3, h.restitution, 0.5)),
+            Ok(h) => {
+                let c = steps(3, h);
+                rep.rows.push(push(3, h.restitution, 0.5, c))
+            }
             Err(e) => rep.rows.push(Row::failed(
                 format!("dt_convergence.{}.dt_{pct:.0}pct", keys[3]),
                 f64::NAN,
@@ -408,6 +425,19 @@ pub fn dt_convergence() -> Report {
             "dt_convergence",
             "Impact benchmarks: error against time step",
             "time step dt, % of the Rayleigh step",
+            "relative error, % (floored at 1e-6 %)",
+            series,
+        )
+        .log_log(),
+    );
+    let series = (0..4)
+        .map(|q| Series::points(labels[q], costs[q].clone(), ys[q].clone()))
+        .collect();
+    rep.curves.push(
+        Curve::new(
+            "dt_convergence_cost",
+            "Impact benchmarks: error against cost (steps per contact) as dt grows",
+            "steps the contact takes (its duration / dt)",
             "relative error, % (floored at 1e-6 %)",
             series,
         )

@@ -134,9 +134,10 @@ fn err(path: &str, message: String) -> Vec<FieldError> {
     }]
 }
 
-/// Chooses the sector count: the smallest exactly periodic sector, or the user's, with the
+/// Chooses the sector count (sectors, effective keyway count if approximated, notes): the
+/// smallest exactly periodic sector, or the user's, with the
 /// keyway count approximated where it does not divide.
-fn choose_sectors(d: &Design) -> Result<(u32, Option<u32>, Vec<String>), Vec<FieldError>> {
+pub fn choose_sectors(d: &Design) -> Result<(u32, Option<u32>, Vec<String>), Vec<FieldError>> {
     let starts = match &d.sheath.surface {
         SheathSurface::Spiral { starts, .. } => Some(*starts),
         SheathSurface::Smooth => None,
