@@ -276,8 +276,8 @@ async function start() {
     config = {};
   }
   jobs.viewer = Boolean(config.viewer);
-  jobs.grpcUrl = config.rerun_grpc_url || null;
-  showLive3d(config);
+  jobs.grpcUrl = reachableGrpcUrl(config.rerun_grpc_url);
+  showLive3d({ ...config, rerun_grpc_url: jobs.grpcUrl });
   if (config.token_required && !token()) {
     askForToken("This server needs an access token for submitting, cancelling and the live view: enter it here.");
   }
@@ -294,6 +294,22 @@ async function start() {
     banner(`Cannot read the jobs list: ${e.message}. Retrying…`);
   }
   setTimeout(poll, POLL_MS);
+}
+
+/**
+ * The server's Rerun gRPC URL as this browser reaches it: an endpoint on every interface
+ * (0.0.0.0, ::) is at the host the page came from (e.g. through an SSH tunnel).
+ */
+function reachableGrpcUrl(url) {
+  if (!url) return null;
+  try {
+    const u = new URL(url.replace(/^rerun\+/, ""));
+    if (u.hostname !== "0.0.0.0" && u.hostname !== "[::]") return url;
+    u.hostname = location.hostname;
+    return `rerun+${u.origin}${u.pathname}`;
+  } catch {
+    return url;
+  }
 }
 
 /** Where live 3D comes from: the server's Rerun gRPC endpoint, in the page or a native viewer. */

@@ -262,13 +262,23 @@ mod viewer {
 }
 
 /// The HTTP origin a viewer reaches a Rerun gRPC URL at: `rerun+http://127.0.0.1:9876/proxy`
-/// → `http://127.0.0.1:9876`.
+/// → `http://127.0.0.1:9876`. On every interface (0.0.0.0, ::) the page puts its own host
+/// in the URL, so any host at that port: `http://*:9876`.
 #[cfg_attr(not(feature = "viewer"), allow(dead_code))]
 fn grpc_origin(url: &str) -> Option<String> {
     let rest = url.strip_prefix("rerun+")?;
     let host = rest.find("://")? + 3;
     let end = rest[host..].find('/').map_or(rest.len(), |i| host + i);
-    (end > host).then(|| rest[..end].to_string())
+    if end == host {
+        return None;
+    }
+    let origin = &rest[..end];
+    for any in ["0.0.0.0:", "[::]:"] {
+        if let Some(port) = origin[host..].strip_prefix(any) {
+            return Some(format!("{}*:{port}", &origin[..host]));
+        }
+    }
+    Some(origin.to_string())
 }
 
 /// 64-bit FNV-1a: an ETag only has to change when the bytes do.
@@ -336,6 +346,14 @@ mod tests {
         assert_eq!(
             grpc_origin("rerun+https://[::1]:9/proxy").as_deref(),
             Some("https://[::1]:9")
+        );
+        assert_eq!(
+            grpc_origin("rerun+http://0.0.0.0:9876/proxy").as_deref(),
+            Some("http://*:9876")
+        );
+        assert_eq!(
+            grpc_origin("rerun+http://[::]:9876/proxy").as_deref(),
+            Some("http://*:9876")
         );
         assert_eq!(grpc_origin("http://127.0.0.1:9876/proxy"), None);
         assert_eq!(grpc_origin("rerun+http:///proxy"), None);
