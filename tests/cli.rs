@@ -711,3 +711,68 @@ fn calibrate_fits_eta_and_predicts_the_held_out_run() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("twin-spiral"));
 }
+
+#[test]
+fn a_study_judges_each_reduction_against_its_reference_and_reuses_finished_runs() {
+    let dir = tmpdir("study");
+    let study = |only: &str| {
+        Command::new(bin())
+            .args(["study", "--threads", "1", "--only", only])
+            .args([
+                "--set",
+                "run.duration_s=0.0002",
+                "--set",
+                "run.sample_interval_s=0.0001",
+            ])
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap()
+    };
+    let o = study("presets");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("study.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let names: Vec<&str> = rows.iter().map(|r| r[0]).collect();
+    assert_eq!(
+        names,
+        ["reference", "reference-seed-2", "presets-default"],
+        "{csv}"
+    );
+    // The reference is the unsoftened regolith at 10 % of Rayleigh; the presets' defaults
+    // soften it 20 times and take twice the fraction: a step about 9 times longer.
+    let dt = |r: &Vec<&str>| r[7].parse::<f64>().unwrap();
+    let ratio = dt(&rows[2]) / dt(&rows[0]);
+    assert!(
+        (ratio - 2.0 * 20f64.sqrt()).abs() < 0.05,
+        "dt ratio {ratio}"
+    );
+    // Each run is a job folder with its own summary; the reference's error is not defined.
+    for n in names {
+        let s: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("runs").join(n).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s["status"], "done", "{n}: {s}");
+    }
+    assert_eq!(rows[0][17], "", "the reference has no error against itself");
+    let svg = std::fs::read_to_string(dir.join("study.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("reference"),
+        "{svg:.200}"
+    );
+    // Run again: nothing is run twice.
+    let o = study("presets");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success());
+    assert_eq!(stdout.matches("(reused)").count(), 3, "{stdout}");
+}

@@ -246,71 +246,76 @@ pub fn run(a: StudyArgs) -> anyhow::Result<i32> {
         "{:<22} {:<18} {:>8} {:>9} {:>8} {:>11} {:>11} {:>11}  status",
         "variant", "reduction", "grains", "CPU (s)", "dt (µs)", "leak err", "gap err", "torque err"
     );
-    let mut points: Vec<Point> = Vec::new();
-    for v in &list {
-        let sets: Vec<(String, serde_json::Value)> = v
-            .overrides
-            .iter()
-            .map(|s| {
-                let (p, val) = s.split_once('=').expect("path=value");
-                (
-                    p.to_string(),
-                    serde_json::from_str(val).expect("JSON value"),
-                )
-            })
-            .collect();
-        let mut design = override_design(reference.clone(), &sets)
-            .map_err(|e| anyhow::anyhow!("variant {}: {}", v.name, e[0]))?;
-        design.name = format!("{}-{}", reference.name, v.name);
-        let dir: PathBuf = a.out.join("runs").join(&v.name);
-        let (s, cpu_s, reused) =
-            crate::cli::with_threads(a.threads, || run_variant(&design, &dir))??;
-        let status = s["status"].as_str().unwrap_or("?").to_string();
-        let failure = s["stability"]["failure"]
-            .as_object()
-            .map(|f| format!("{} at t = {}", f["check"], f["time"]));
-        let p = Point {
-            variant: v.clone(),
-            status,
-            grains: s["particles"].as_u64().unwrap_or(0),
-            steps: s["steps"].as_u64().unwrap_or(0),
-            dt_s: num(&s["dt"]),
-            sector_deg: num(&s["sector_deg"]),
-            cpu_s,
-            wall_s: num(&s["wall_seconds"]),
-            leakage_rate_g_per_s: num(&s["leakage_rate_g_per_s"]),
-            final_gap_mass_g: num(&s["final_gap_mass_g"]),
-            mean_torque_nm: num(&s["mean_torque_Nm"]),
-            leakage_rate_error: f64::NAN,
-            gap_mass_error: f64::NAN,
-            torque_error: f64::NAN,
-            error: f64::NAN,
-            pareto: false,
-            failure,
-            reused,
-        };
-        points.push(p);
-        let r = points[0].clone();
-        let p = points.last_mut().expect("pushed");
-        if r.status != "done" {
-            anyhow::bail!(
-                "the reference run failed ({}): nothing can be judged against it (see {})",
-                r.failure.as_deref().unwrap_or("?"),
-                a.out.join("runs/reference/summary.json").display()
-            );
+    // One pool for every run: its threads live until the study ends, so the CPU time of
+    // the process's threads (which forgets threads that have exited) only ever grows.
+    let mut points = crate::cli::with_threads(a.threads, || -> anyhow::Result<Vec<Point>> {
+        let mut points: Vec<Point> = Vec::new();
+        for v in &list {
+            let sets: Vec<(String, serde_json::Value)> = v
+                .overrides
+                .iter()
+                .map(|s| {
+                    let (p, val) = s.split_once('=').expect("path=value");
+                    (
+                        p.to_string(),
+                        serde_json::from_str(val).expect("JSON value"),
+                    )
+                })
+                .collect();
+            let mut design = override_design(reference.clone(), &sets)
+                .map_err(|e| anyhow::anyhow!("variant {}: {}", v.name, e[0]))?;
+            design.name = format!("{}-{}", reference.name, v.name);
+            let dir: PathBuf = a.out.join("runs").join(&v.name);
+            let (s, cpu_s, reused) =
+                crate::cli::with_threads(a.threads, || run_variant(&design, &dir))??;
+            let status = s["status"].as_str().unwrap_or("?").to_string();
+            let failure = s["stability"]["failure"]
+                .as_object()
+                .map(|f| format!("{} at t = {}", f["check"], f["time"]));
+            let p = Point {
+                variant: v.clone(),
+                status,
+                grains: s["particles"].as_u64().unwrap_or(0),
+                steps: s["steps"].as_u64().unwrap_or(0),
+                dt_s: num(&s["dt"]),
+                sector_deg: num(&s["sector_deg"]),
+                cpu_s,
+                wall_s: num(&s["wall_seconds"]),
+                leakage_rate_g_per_s: num(&s["leakage_rate_g_per_s"]),
+                final_gap_mass_g: num(&s["final_gap_mass_g"]),
+                mean_torque_nm: num(&s["mean_torque_Nm"]),
+                leakage_rate_error: f64::NAN,
+                gap_mass_error: f64::NAN,
+                torque_error: f64::NAN,
+                error: f64::NAN,
+                pareto: false,
+                failure,
+                reused,
+            };
+            points.push(p);
+            let r = points[0].clone();
+            let p = points.last_mut().expect("pushed");
+            if r.status != "done" {
+                anyhow::bail!(
+                    "the reference run failed ({}): nothing can be judged against it (see {})",
+                    r.failure.as_deref().unwrap_or("?"),
+                    a.out.join("runs/reference/summary.json").display()
+                );
+            }
+            if p.status == "done" && p.variant.name != "reference" {
+                p.leakage_rate_error = rel_error(p.leakage_rate_g_per_s, r.leakage_rate_g_per_s);
+                p.gap_mass_error = rel_error(p.final_gap_mass_g, r.final_gap_mass_g);
+                p.torque_error = rel_error(p.mean_torque_nm, r.mean_torque_nm);
+                p.error = [p.leakage_rate_error, p.gap_mass_error, p.torque_error]
+                    .into_iter()
+                    .filter(|e| e.is_finite())
+                    .fold(f64::NAN, f64::max);
+            }
+            println!("{}", row(p));
+            let _ = std::io::stdout().flush();
         }
-        if p.status == "done" && p.variant.name != "reference" {
-            p.leakage_rate_error = rel_error(p.leakage_rate_g_per_s, r.leakage_rate_g_per_s);
-            p.gap_mass_error = rel_error(p.final_gap_mass_g, r.final_gap_mass_g);
-            p.torque_error = rel_error(p.mean_torque_nm, r.mean_torque_nm);
-            p.error = [p.leakage_rate_error, p.gap_mass_error, p.torque_error]
-                .into_iter()
-                .filter(|e| e.is_finite())
-                .fold(f64::NAN, f64::max);
-        }
-        println!("{}", row(p));
-        let _ = std::io::stdout().flush();
-    }
+        Ok(points)
+    })??;
     mark_pareto(&mut points);
     write_files(a.out, &reference, &points)?;
     let front: Vec<&str> = points
