@@ -623,6 +623,7 @@ fn the_openapi_document_lists_every_route_the_server_answers() {
         ("/api/sweeps", "post"),
         ("/api/sweeps/{id}", "get"),
         ("/api/sweeps/{id}/cancel", "post"),
+        ("/api/jobs/{id}/files/{name}", "put"),
     ];
     for (path, method) in expected {
         let op = &paths
@@ -632,13 +633,18 @@ fn the_openapi_document_lists_every_route_the_server_answers() {
     }
     // And every documented operation is served: none answers "no such endpoint".
     for (path, item) in paths {
-        let url = path.replace("{id}", id);
+        let url = path.replace("{id}", id).replace("{name}", "summary.json");
         for method in item.as_object().unwrap().keys() {
             let (status, body) = match method.as_str() {
                 "get" => s.get(&url),
                 "post" => {
                     let (st, v) = s.post(&url, Some(&json!({})), None);
                     (st, v.to_string().into_bytes())
+                }
+                "put" => {
+                    let mut r = s.agent.put(format!("{}{url}", s.base)).send("{}").unwrap();
+                    let text = r.body_mut().read_to_string().unwrap();
+                    (r.status().as_u16(), text.into_bytes())
                 }
                 m => panic!("{path}: unexpected method {m}"),
             };

@@ -108,10 +108,19 @@ pub enum Command {
         /// Address to bind, exactly as given (port 0: any free port).
         #[arg(long, visible_alias = "addr", default_value = "127.0.0.1:8080")]
         listen: std::net::SocketAddr,
-        /// Holds the database (sealdem.sqlite) and every job's files (jobs/<id>/).
+        /// Holds the embedded database (sealdem.sqlite) and every job's files (jobs/<id>/).
         #[arg(long, default_value = "sealdem-data")]
         data: PathBuf,
-        /// Jobs run at the same time.
+        /// Store jobs, series and summaries in PostgreSQL instead of the embedded database
+        /// (`postgres://USER[:PASSWORD]@HOST[:PORT]/DBNAME`); `sealdem worker`s on other hosts
+        /// then share the queue. The schema is migrated at start.
+        #[arg(long, value_name = "URL")]
+        database: Option<String>,
+        /// With --database: a running job whose worker sent no heartbeat for this long is
+        /// queued again (seconds).
+        #[arg(long, value_name = "S", default_value_t = 30.0)]
+        heartbeat_timeout_s: f64,
+        /// Jobs this server runs at the same time (0 with --database: only remote workers).
         #[arg(long, default_value_t = 1)]
         workers: usize,
         /// Threads of each job (default: all cores / workers).
@@ -132,6 +141,37 @@ pub enum Command {
         /// the oldest frames are dropped (the job's recording.rrd stays complete).
         #[arg(long, value_name = "MIB", default_value_t = 1024)]
         rerun_grpc_memory_mib: u64,
+    },
+    /// A worker on any host for a server with `--database postgres://…`: claims queued jobs
+    /// from the database, heartbeats while one runs, writes its samples there (the server
+    /// shows them live), sends the finished files to the server. Prints `worker NAME ready`.
+    Worker {
+        /// The server's PostgreSQL (the URL given to `sealdem serve --database`).
+        #[arg(long, value_name = "URL")]
+        database: String,
+        /// The server's base URL, where finished job files are sent: `http://HOST:PORT`.
+        #[arg(long, value_name = "URL")]
+        server: String,
+        /// A file holding the server's bearer token (as given to `serve --token-file`).
+        #[arg(long)]
+        token_file: Option<PathBuf>,
+        /// This worker's name in the store (default HOSTNAME-PID); unique per worker.
+        #[arg(long)]
+        name: Option<String>,
+        /// Threads of the running job (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Where a job's files are written before they are sent (default: a temp folder).
+        #[arg(long)]
+        work: Option<PathBuf>,
+        /// A running job whose worker sent no heartbeat for this long is queued again
+        /// (seconds; this worker beats every quarter of it, at most every 5 s).
+        #[arg(long, value_name = "S", default_value_t = 30.0)]
+        heartbeat_timeout_s: f64,
+        /// Stream recordings to this Rerun gRPC proxy (default: the one the server
+        /// advertises in /api/health, if it has one).
+        #[arg(long, value_name = "URL")]
+        rerun_connect: Option<String>,
     },
     /// Run the verification suite (Chung & Ooi 2011 and more); exit code 1 if a check fails.
     Validate {
@@ -255,6 +295,8 @@ pub fn main() -> i32 {
         Command::Serve {
             listen,
             data,
+            database,
+            heartbeat_timeout_s,
             workers,
             threads_per_job,
             queue_limit,
@@ -270,10 +312,41 @@ pub fn main() -> i32 {
             token_file.as_deref(),
         )
         .and_then(|c| {
-            c.with_rerun_grpc(rerun_grpc_port)?
-                .with_rerun_grpc_memory_limit(rerun_grpc_memory_mib.saturating_mul(1 << 20))
+            let database = match database.as_deref() {
+                None => crate::serve::store::Database::Embedded,
+                Some(url) => crate::serve::store::Database::parse(url)?,
+            };
+            c.with_database(
+                database,
+                crate::serve::heartbeat_timeout(heartbeat_timeout_s)?,
+            )?
+            .with_rerun_grpc(rerun_grpc_port)?
+            .with_rerun_grpc_memory_limit(rerun_grpc_memory_mib.saturating_mul(1 << 20))
         })
         .and_then(crate::serve::serve),
+        Command::Worker {
+            database,
+            server,
+            token_file,
+            name,
+            threads,
+            work,
+            heartbeat_timeout_s,
+            rerun_connect,
+        } => crate::serve::heartbeat_timeout(heartbeat_timeout_s)
+            .and_then(|timeout| {
+                crate::serve::remote::WorkerConfig::new(
+                    &database,
+                    &server,
+                    token_file.as_deref(),
+                    name,
+                    threads,
+                    work,
+                    timeout,
+                    rerun_connect,
+                )
+            })
+            .and_then(crate::serve::remote::run),
         Command::Analytic {
             design,
             preset,

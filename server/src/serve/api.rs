@@ -1,5 +1,5 @@
 //! The routes of spec §5: health, presets, jobs (submit, list, show, series, recording,
-//! cancel) and the live WebSocket. Request bodies are parsed into a validated design
+//! cancel), the live WebSocket, and the upload of a remote worker's job files. Request bodies are parsed into a validated design
 //! before anything is queued; job ids are server-issued and checked before any path is
 //! made from them.
 
@@ -11,7 +11,7 @@ use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{DefaultBodyLimit, FromRequestParts, Path, Query, State};
 use axum::http::request::Parts;
-use axum::http::{StatusCode, header};
+use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::{Json, Router};
@@ -25,7 +25,7 @@ use utoipa_axum::routes;
 
 use super::error::ApiError;
 use super::openapi::{AnalyticRequest, ErrorBody, JobSubmission, LiveMessage};
-use super::store::{Job, Status};
+use super::store::{Job, NewJob, Status};
 use super::worker::sample_message;
 use super::{AppState, EventKind};
 use crate::run_cmd::override_design;
@@ -72,6 +72,13 @@ fn jobs_router() -> OpenApiRouter<AppState> {
         .routes(routes!(recording))
         .routes(routes!(cancel_job))
         .routes(routes!(live))
+        .merge(
+            // A job's files may be far larger than a request body: no body limit here
+            // (the handler caps the size itself).
+            OpenApiRouter::new()
+                .routes(routes!(upload_file))
+                .layer(DefaultBodyLimit::disable()),
+        )
 }
 
 /// Proof that the request carries the server's bearer token (or that the server has none).
@@ -149,6 +156,8 @@ async fn health(State(state): State<AppState>) -> Result<Json<Value>, ApiError> 
         "threads_per_job": state.config.threads_per_job,
         "queue_limit": state.config.queue_limit,
         "jobs": jobs,
+        // `postgres`: `sealdem worker`s on other hosts may run the jobs.
+        "database": if state.store.shared() { "postgres" } else { "embedded" },
         // `rerun --connect URL` shows the jobs as they run; null without --rerun-grpc-port.
         "rerun_grpc_url": state.rerun_grpc_url(),
     })))
@@ -390,11 +399,13 @@ async fn create_job(
     // Registered before it is queued: a live client of a queued job then has a channel.
     state.hub.register(&id);
     let queued = state.store.insert_job(
-        &id,
-        &req.design.name,
-        req.preset.as_deref(),
-        &design,
-        req.design.run.duration_s,
+        &NewJob {
+            id: &id,
+            name: &req.design.name,
+            preset: req.preset.as_deref(),
+            design: &design,
+            duration_s: req.design.run.duration_s,
+        },
         state.config.queue_limit,
     );
     if !matches!(queued, Ok(Some(_))) {
@@ -558,12 +569,118 @@ pub fn cancel(state: &AppState, id: &str) -> Result<bool, ApiError> {
             );
         }
         Ok(true)
-    } else if let Some(live) = hub.get(id) {
-        live.cancel.store(true, Ordering::SeqCst);
+    } else if state.store.request_cancel(id)? {
+        // A worker of this server stops at once; one on another host at its next heartbeat.
+        if let Some(live) = hub.get(id) {
+            live.cancel.store(true, Ordering::SeqCst);
+        }
         Ok(true)
     } else {
         Ok(false)
     }
+}
+
+/// Largest job file a worker may send.
+pub const FILE_LIMIT: u64 = 64 << 30;
+
+/// Whether `name` may be a file of a job folder: a plain name (letters, digits, `._-`),
+/// not hidden, not a temporary `.part`.
+pub fn valid_file_name(name: &str) -> bool {
+    (1..=100).contains(&name.len())
+        && !name.starts_with('.')
+        && !name.ends_with(".part")
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'_' | b'-'))
+}
+
+/// A `sealdem worker` on another host sends one file of a job it ran (`series.csv`,
+/// `summary.json`, `recording.rrd`, velocity maps, ...) into the job's folder, so the
+/// download endpoints serve it as for a job run here. Only the job's current claim may:
+/// the job is running, as the attempt of the worker the headers name.
+#[utoipa::path(put, path = "/api/jobs/{id}/files/{name}", tag = "workers",
+    params(("id" = String, Path, description = "job id"),
+           ("name" = String, Path, description = "the file's name in the job folder, e.g. `summary.json`"),
+           ("x-sealdem-worker" = String, Header, description = "the uploading worker's name"),
+           ("x-sealdem-attempt" = u32, Header, description = "the attempt of the job it ran")),
+    request_body(content = Vec<u8>, content_type = "application/octet-stream", description = "the file"),
+    security(("bearer" = [])),
+    responses((status = 204, description = "stored"),
+              (status = 400, body = ErrorBody), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody),
+              (status = 409, description = "the job is not running as this worker's attempt", body = ErrorBody),
+              (status = 413, body = ErrorBody)))]
+async fn upload_file(
+    State(state): State<AppState>,
+    _auth: Authorized,
+    Path((id, name)): Path<(String, String)>,
+    headers: HeaderMap,
+    body: axum::body::Body,
+) -> Result<StatusCode, ApiError> {
+    let job = find_job(&state, &id)?;
+    if !valid_file_name(&name) {
+        return Err(ApiError::BadRequest(format!(
+            "name: '{name}' is not a job file name (letters, digits, '.', '_', '-')"
+        )));
+    }
+    let header = |h: &str| headers.get(h).and_then(|v| v.to_str().ok());
+    let worker = header(super::remote::WORKER_HEADER);
+    let attempt = header(super::remote::ATTEMPT_HEADER).and_then(|a| a.parse::<u32>().ok());
+    let (Some(worker), Some(attempt)) = (worker, attempt) else {
+        return Err(ApiError::BadRequest(format!(
+            "the {} and {} headers are required",
+            super::remote::WORKER_HEADER,
+            super::remote::ATTEMPT_HEADER
+        )));
+    };
+    if job.status != Status::Running
+        || job.worker.as_deref() != Some(worker)
+        || job.attempts != attempt
+    {
+        return Err(ApiError::Conflict(format!(
+            "job '{id}' is not running as attempt {attempt} of worker '{worker}'"
+        )));
+    }
+    let dir = state.job_dir(&job.id);
+    tokio::fs::create_dir_all(&dir).await?;
+    // Written under a temporary name, renamed once complete.
+    let part = dir.join(format!("{name}.part"));
+    let mut file = tokio::fs::File::create(&part).await?;
+    let mut body = body;
+    let mut len: u64 = 0;
+    let written: Result<(), ApiError> = async {
+        use http_body_util::BodyExt;
+        use tokio::io::AsyncWriteExt;
+        while let Some(frame) = body.frame().await {
+            let frame =
+                frame.map_err(|e| ApiError::BadRequest(format!("reading the body: {e}")))?;
+            if let Ok(data) = frame.into_data() {
+                len += data.len() as u64;
+                if len > FILE_LIMIT {
+                    return Err(ApiError::PayloadTooLarge {
+                        limit: FILE_LIMIT as usize,
+                    });
+                }
+                file.write_all(&data).await?;
+            }
+        }
+        file.flush().await?;
+        Ok(())
+    }
+    .await;
+    drop(file);
+    if let Err(e) = written {
+        let _ = tokio::fs::remove_file(&part).await;
+        return Err(e);
+    }
+    tokio::fs::rename(&part, dir.join(&name)).await?;
+    tracing::info!(
+        job = id,
+        file = name,
+        bytes = len,
+        worker,
+        "job file received"
+    );
+    Ok(StatusCode::NO_CONTENT)
 }
 
 /// The live stream: the samples so far from the store, the current status, then every
@@ -748,6 +865,29 @@ mod tests {
         assert_eq!(v["error"]["code"], "payload_too_large", "{v}");
         assert!(app.state().store.jobs().unwrap().is_empty());
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn only_plain_job_file_names_are_accepted() {
+        for ok in [
+            "summary.json",
+            "series.csv",
+            "recording.rrd",
+            "velocity_r_z.svg",
+        ] {
+            assert!(valid_file_name(ok), "{ok}");
+        }
+        for bad in [
+            "",
+            "../x",
+            "a/b",
+            ".hidden",
+            "recording.rrd.part",
+            "a b",
+            "x\\y",
+        ] {
+            assert!(!valid_file_name(bad), "{bad:?}");
+        }
     }
 
     #[test]

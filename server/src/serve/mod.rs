@@ -1,13 +1,17 @@
-//! `sealdem serve`: the HTTP service (spec §5) — jobs queued in SQLite, run on worker
-//! threads, their progress streamed to WebSocket clients.
+//! `sealdem serve`: the HTTP service (spec §5) — jobs queued in the store (embedded SQLite,
+//! or PostgreSQL shared with `sealdem worker`s on other hosts), run on worker threads, their
+//! progress streamed to WebSocket clients.
 //!
-//! `Application::build` opens the data directory, puts jobs a dead server left running back
-//! in the queue and binds the listener (port 0 in tests); `run_until_stopped` starts the
-//! workers and serves until Ctrl-C or SIGTERM.
+//! `Application::build` opens the data directory and the store, puts jobs a dead server (or
+//! a dead worker) left running back in the queue and binds the listener (port 0 in tests);
+//! `run_until_stopped` starts the workers (and, with a shared store, the relay that follows
+//! jobs run elsewhere) and serves until Ctrl-C or SIGTERM.
 
 pub mod api;
 pub mod error;
 pub mod openapi;
+pub mod relay;
+pub mod remote;
 #[cfg(feature = "recording")]
 pub mod rerun_grpc;
 pub mod store;
@@ -25,16 +29,22 @@ use std::time::Duration;
 use anyhow::Context;
 use tokio::sync::broadcast;
 
-use store::{Status, Store};
+use store::{Database, Status, Store};
 
 /// Settings of the service (the `sealdem serve` flags).
 #[derive(Clone, Debug)]
 pub struct Config {
     /// The exact address to bind (port 0: any free port).
     pub listen: SocketAddr,
-    /// Holds `sealdem.sqlite` and `jobs/<id>/`.
+    /// Holds `sealdem.sqlite` (embedded store) and `jobs/<id>/`.
     pub data: PathBuf,
-    /// Jobs run at the same time.
+    /// Where jobs, series and summaries are stored.
+    pub database: Database,
+    /// A running job whose worker has not sent a heartbeat for this long goes back to the
+    /// queue (shared store only; the embedded store requeues at start).
+    pub heartbeat_timeout: Duration,
+    /// Jobs this server runs at the same time (0: only workers on other hosts run them,
+    /// which needs a shared store).
     pub workers: usize,
     /// Threads of each job's own rayon pool.
     pub threads_per_job: usize,
@@ -52,6 +62,23 @@ pub struct Config {
 /// Default of [`Config::rerun_grpc_memory_limit`]: 1 GiB, as Rerun's own server.
 pub const RERUN_GRPC_MEMORY_LIMIT: u64 = 1 << 30;
 
+/// Default of [`Config::heartbeat_timeout`] (`--heartbeat-timeout-s`).
+pub const HEARTBEAT_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// How often a worker with a shared store proves it is alive: often enough that a few
+/// beats fit in the timeout, at most every 5 s.
+pub fn heartbeat_interval(timeout: Duration) -> Duration {
+    (timeout / 4).clamp(Duration::from_millis(100), Duration::from_secs(5))
+}
+
+/// A `--heartbeat-timeout-s` value: finite, at least 1 s.
+pub fn heartbeat_timeout(secs: f64) -> anyhow::Result<Duration> {
+    if !(secs.is_finite() && secs >= 1.0) {
+        anyhow::bail!("--heartbeat-timeout-s: must be at least 1 (seconds)");
+    }
+    Ok(Duration::from_secs_f64(secs))
+}
+
 impl Config {
     /// Checks the numbers and reads the token file (trimmed; must not be empty).
     pub fn new(
@@ -62,11 +89,8 @@ impl Config {
         queue_limit: usize,
         token_file: Option<&Path>,
     ) -> anyhow::Result<Config> {
-        if workers == 0 {
-            anyhow::bail!("--workers: must be at least 1");
-        }
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let threads_per_job = threads_per_job.unwrap_or((cores / workers).max(1));
+        let threads_per_job = threads_per_job.unwrap_or((cores / workers.max(1)).max(1));
         if threads_per_job == 0 {
             anyhow::bail!("--threads-per-job: must be at least 1");
         }
@@ -85,6 +109,8 @@ impl Config {
         Ok(Config {
             listen,
             data,
+            database: Database::Embedded,
+            heartbeat_timeout: HEARTBEAT_TIMEOUT,
             workers,
             threads_per_job,
             queue_limit,
@@ -106,6 +132,23 @@ impl Config {
             );
         }
         self.rerun_grpc_port = port;
+        Ok(self)
+    }
+
+    /// Stores jobs in `database`; a running job whose worker sent no heartbeat for
+    /// `heartbeat_timeout` is queued again (shared store). `--workers 0` needs a shared store.
+    pub fn with_database(
+        mut self,
+        database: Database,
+        heartbeat_timeout: Duration,
+    ) -> anyhow::Result<Config> {
+        if self.workers == 0 && matches!(database, Database::Embedded) {
+            anyhow::bail!(
+                "--workers: must be at least 1 (0 only with --database postgres://…, where `sealdem worker`s on other hosts run the jobs)"
+            );
+        }
+        self.database = database;
+        self.heartbeat_timeout = heartbeat_timeout;
         Ok(self)
     }
 
@@ -211,7 +254,10 @@ impl Wake {
 /// Everything the handlers and workers share.
 pub struct Shared {
     pub config: Config,
-    pub store: Store,
+    pub store: Box<dyn Store>,
+    /// This server's worker threads are named this followed by their number, so jobs run
+    /// elsewhere are told apart by the store's `worker` column.
+    pub worker_prefix: String,
     pub hub: Hub,
     pub wake: Wake,
     pub stop: AtomicBool,
@@ -259,15 +305,21 @@ impl Application {
                 config.data.join("jobs").display()
             )
         })?;
-        let store = Store::open(&config.data.join("sealdem.sqlite"))?;
-        for id in store.requeue_interrupted()? {
+        if config.workers == 0 && matches!(config.database, Database::Embedded) {
+            anyhow::bail!("--workers: must be at least 1 with the embedded database");
+        }
+        let worker_prefix = format!("{}-{}-serve", host_name(), std::process::id());
+        let store = config.database.open(&config.data, &worker_prefix)?;
+        // Embedded: every running job was this (dead) server's. Shared: only those whose
+        // worker stopped beating; the others are running on live workers.
+        for id in store.requeue_interrupted(config.heartbeat_timeout)? {
             tracing::warn!(
                 job = id,
-                "job was running when the server stopped; queued again"
+                "job was running when its server or worker stopped; queued again"
             );
         }
         let hub = Hub::default();
-        for id in store.queued_ids()? {
+        for id in store.queued_ids()?.into_iter().chain(store.running_ids()?) {
             hub.register(&id);
         }
         let listener = tokio::net::TcpListener::bind(config.listen)
@@ -300,6 +352,7 @@ impl Application {
         let state = Arc::new(Shared {
             config,
             store,
+            worker_prefix,
             hub,
             wake: Wake::default(),
             stop: AtomicBool::new(false),
@@ -337,6 +390,16 @@ impl Application {
             }
         };
         let workers = worker::spawn_workers(&self.state)?;
+        let relay = if self.state.store.shared() {
+            let state = self.state.clone();
+            Some(
+                std::thread::Builder::new()
+                    .name("sealdem-relay".into())
+                    .spawn(move || relay::relay_loop(&state))?,
+            )
+        } else {
+            None
+        };
         let app = api::router(self.state.clone());
         let r = axum::serve(self.listener, app)
             .with_graceful_shutdown(shutdown_signal())
@@ -351,12 +414,25 @@ impl Application {
             }
         }
         self.state.wake.notify();
+        if let Some(r) = relay {
+            let _ = r.join();
+        }
         tracing::info!(
             workers = workers.len(),
             "server stopped; jobs still running are re-run at the next start"
         );
         r.context("serving HTTP")
     }
+}
+
+/// This machine's name (for worker names), or `localhost` if it has none.
+pub fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "localhost".into())
 }
 
 async fn shutdown_signal() {
@@ -409,7 +485,8 @@ pub fn serve(config: Config) -> anyhow::Result<i32> {
             out.flush()?;
         }
         tracing::info!(%addr, workers = app.state.config.workers,
-            threads_per_job = app.state.config.threads_per_job, "serving");
+            threads_per_job = app.state.config.threads_per_job,
+            database = ?app.state.config.database, "serving");
         if let Some(url) = app.state.rerun_grpc_url() {
             tracing::info!(url, "Rerun gRPC endpoint: rerun --connect {url}");
         }

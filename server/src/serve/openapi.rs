@@ -27,6 +27,7 @@ gives complete examples.",
         (name = "designs", description = "presets and the analytic estimate (paper Eq. 1-4)"),
         (name = "jobs", description = "simulation jobs: submit, follow, read results, cancel"),
         (name = "sweeps", description = "one job per combination of varied design fields"),
+        (name = "workers", description = "what `sealdem worker`s on other hosts send the server"),
     )
 )]
 pub struct ApiDoc;

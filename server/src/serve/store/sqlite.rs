@@ -1,87 +1,21 @@
-//! The job store: one SQLite database (`DATA/sealdem.sqlite`, WAL) holding every job's
-//! record and the samples of its series as they arrive. Calls are short; one connection
-//! behind a mutex serves the HTTP handlers and the workers.
+//! The embedded store: one SQLite database (`DATA/sealdem.sqlite`, WAL) holding every
+//! job's record and the samples of its series as they arrive. Calls are short; one
+//! connection behind a mutex serves the HTTP handlers and the workers, all in this process,
+//! so a claim needs no more than that mutex and no heartbeat is kept.
 
 use std::path::Path;
 use std::sync::{Mutex, MutexGuard};
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use anyhow::Context;
 use rusqlite::{Connection, OptionalExtension, params};
-use serde::Serialize;
 
-/// Where a job is in its life.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, utoipa::ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum Status {
-    Queued,
-    Running,
-    Done,
-    Failed,
-    Cancelled,
-}
+use super::{
+    Beat, Claim, Job, NewJob, RERUN_NOTE, Status, Store, StoredSample, Sweep, SweepPoint, now,
+    push_note,
+};
 
-impl Status {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Status::Queued => "queued",
-            Status::Running => "running",
-            Status::Done => "done",
-            Status::Failed => "failed",
-            Status::Cancelled => "cancelled",
-        }
-    }
-    pub fn parse(s: &str) -> anyhow::Result<Status> {
-        Ok(match s {
-            "queued" => Status::Queued,
-            "running" => Status::Running,
-            "done" => Status::Done,
-            "failed" => Status::Failed,
-            "cancelled" => Status::Cancelled,
-            _ => anyhow::bail!("unknown job status '{s}' in the store"),
-        })
-    }
-    /// Done, failed or cancelled: the job will not change again.
-    pub fn is_final(self) -> bool {
-        matches!(self, Status::Done | Status::Failed | Status::Cancelled)
-    }
-}
-
-/// A job's record as the API shows it.
-#[derive(Clone, Debug, Serialize, utoipa::ToSchema)]
-pub struct Job {
-    pub id: String,
-    pub status: Status,
-    pub name: String,
-    pub preset: Option<String>,
-    /// Fraction of the simulated duration done, 0–1.
-    pub progress: f64,
-    pub sim_time_s: f64,
-    pub duration_s: f64,
-    pub eta_s: Option<f64>,
-    pub created_at: String,
-    pub started_at: Option<String>,
-    pub finished_at: Option<String>,
-    /// How many times a worker started the job (more than 1 after an interrupted attempt).
-    pub attempts: u32,
-    pub notes: Vec<String>,
-    pub error: Option<String>,
-    /// `summary.json` of the finished run.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub summary: Option<serde_json::Value>,
-    /// The full design as run.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub design: Option<serde_json::Value>,
-}
-
-/// One stored sample: its index in the series, its JSON object and its `series.csv` row.
-pub struct StoredSample {
-    pub index: u64,
-    pub json: serde_json::Value,
-    pub csv: String,
-}
-
-pub struct Store {
+pub struct SqliteStore {
     conn: Mutex<Connection>,
 }
 
@@ -130,42 +64,12 @@ CREATE TABLE IF NOT EXISTS sweep_jobs (
 ) WITHOUT ROWID;
 ";
 
-/// A job to queue: its id, name, preset (if it came from one), full design and duration.
-pub struct NewJob<'a> {
-    pub id: &'a str,
-    pub name: &'a str,
-    pub preset: Option<&'a str>,
-    pub design: &'a serde_json::Value,
-    pub duration_s: f64,
-}
-
-/// A sweep as stored: the request it was made from, the varied paths with their values,
-/// and its jobs in order with the point (path → value) each one runs.
-#[derive(Clone, Debug, Serialize)]
-pub struct Sweep {
-    pub id: String,
-    pub name: String,
-    pub created_at: String,
-    pub request: serde_json::Value,
-    pub vary: serde_json::Value,
-    pub jobs: Vec<SweepPoint>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct SweepPoint {
-    pub job_id: String,
-    pub point: serde_json::Value,
-}
-
-/// The note a job gets when the server died while it ran and it is queued again.
-pub const RERUN_NOTE: &str = "re-run after an interrupted attempt";
-
 const JOB_COLUMNS: &str = "id, status, name, preset, progress, sim_time_s, duration_s, eta_s, \
      created_at, started_at, finished_at, attempts, notes, error";
 
-impl Store {
+impl SqliteStore {
     /// Opens (or creates) the database in WAL mode.
-    pub fn open(path: &Path) -> anyhow::Result<Store> {
+    pub fn open(path: &Path) -> anyhow::Result<SqliteStore> {
         let conn = Connection::open(path)
             .with_context(|| format!("cannot open the database {}", path.display()))?;
         conn.busy_timeout(std::time::Duration::from_secs(5))?;
@@ -175,7 +79,7 @@ impl Store {
         }
         conn.execute_batch("PRAGMA synchronous=NORMAL; PRAGMA foreign_keys=ON;")?;
         conn.execute_batch(SCHEMA)?;
-        Ok(Store {
+        Ok(SqliteStore {
             conn: Mutex::new(conn),
         })
     }
@@ -186,38 +90,34 @@ impl Store {
         self.conn.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Inserts a new queued job unless `queue_limit` jobs are already queued; returns the
-    /// job as inserted, or `None` (and inserts nothing) when the queue is full.
-    pub fn insert_job(
-        &self,
-        id: &str,
-        name: &str,
-        preset: Option<&str>,
-        design: &serde_json::Value,
-        duration_s: f64,
-        queue_limit: usize,
-    ) -> anyhow::Result<Option<Job>> {
+    fn ids(&self, sql: &str) -> anyhow::Result<Vec<String>> {
+        let conn = self.conn();
+        let mut st = conn.prepare(sql)?;
+        let ids = st
+            .query_map([], |r| r.get(0))?
+            .collect::<Result<Vec<String>, _>>()?;
+        Ok(ids)
+    }
+}
+
+impl Store for SqliteStore {
+    fn shared(&self) -> bool {
+        false
+    }
+
+    fn insert_job(&self, job: &NewJob<'_>, queue_limit: usize) -> anyhow::Result<Option<Job>> {
         let mut conn = self.conn();
         let tx = conn.transaction()?;
         if queued_count(&tx)? >= queue_limit {
             return Ok(None);
         }
-        let job = NewJob {
-            id,
-            name,
-            preset,
-            design,
-            duration_s,
-        };
-        insert_job_row(&tx, &job)?;
-        let job = load_job(&tx, id)?;
+        insert_job_row(&tx, job)?;
+        let job = load_job(&tx, job.id)?;
         tx.commit()?;
         Ok(job)
     }
 
-    /// Inserts a sweep and all its jobs (queued), or nothing when they would not all fit
-    /// under `queue_limit`; returns whether it was inserted.
-    pub fn insert_sweep(
+    fn insert_sweep(
         &self,
         sweep: &Sweep,
         jobs: &[NewJob<'_>],
@@ -249,8 +149,7 @@ impl Store {
         Ok(true)
     }
 
-    /// One sweep with its jobs in order; `None` if there is no such sweep.
-    pub fn sweep(&self, id: &str) -> anyhow::Result<Option<Sweep>> {
+    fn sweep(&self, id: &str) -> anyhow::Result<Option<Sweep>> {
         let conn = self.conn();
         let row = conn
             .query_row(
@@ -293,19 +192,11 @@ impl Store {
         }))
     }
 
-    /// Ids of every sweep, newest first.
-    pub fn sweep_ids(&self) -> anyhow::Result<Vec<String>> {
-        let conn = self.conn();
-        let mut st = conn.prepare("SELECT id FROM sweeps ORDER BY seq DESC")?;
-        let ids = st
-            .query_map([], |r| r.get(0))?
-            .collect::<Result<Vec<String>, _>>()?;
-        Ok(ids)
+    fn sweep_ids(&self) -> anyhow::Result<Vec<String>> {
+        self.ids("SELECT id FROM sweeps ORDER BY seq DESC")
     }
 
-    /// Jobs the server was running when it died go back to the queue, with a note, their
-    /// stale samples removed. Returns their ids.
-    pub fn requeue_interrupted(&self) -> anyhow::Result<Vec<String>> {
+    fn requeue_interrupted(&self, _heartbeat_timeout: Duration) -> anyhow::Result<Vec<String>> {
         let mut conn = self.conn();
         let tx = conn.transaction()?;
         let ids: Vec<(String, String)> = {
@@ -314,12 +205,10 @@ impl Store {
                 .collect::<Result<_, _>>()?
         };
         for (id, notes) in &ids {
-            let mut notes: Vec<String> = serde_json::from_str(notes).unwrap_or_default();
-            notes.push(RERUN_NOTE.to_string());
             tx.execute(
                 "UPDATE jobs SET status = 'queued', progress = 0, sim_time_s = 0, eta_s = NULL,
                  started_at = NULL, notes = ?2 WHERE id = ?1",
-                params![id, serde_json::to_string(&notes)?],
+                params![id, push_note(notes, RERUN_NOTE.to_string())?],
             )?;
             tx.execute("DELETE FROM samples WHERE job_id = ?1", params![id])?;
         }
@@ -327,41 +216,48 @@ impl Store {
         Ok(ids.into_iter().map(|(id, _)| id).collect())
     }
 
-    /// Ids of queued jobs, oldest first.
-    pub fn queued_ids(&self) -> anyhow::Result<Vec<String>> {
-        let conn = self.conn();
-        let mut st = conn.prepare("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq")?;
-        let ids = st
-            .query_map([], |r| r.get(0))?
-            .collect::<Result<Vec<String>, _>>()?;
-        Ok(ids)
+    fn queued_ids(&self) -> anyhow::Result<Vec<String>> {
+        self.ids("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq")
     }
 
-    /// Marks a queued job running (one more attempt) and clears its samples; returns its
-    /// design, or `None` if the job is no longer queued (cancelled meanwhile).
-    pub fn claim(&self, id: &str) -> anyhow::Result<Option<serde_json::Value>> {
+    fn running_ids(&self) -> anyhow::Result<Vec<String>> {
+        self.ids("SELECT id FROM jobs WHERE status = 'running' ORDER BY seq")
+    }
+
+    fn claim_next(&self, worker: &str) -> anyhow::Result<Option<Claim>> {
         let mut conn = self.conn();
         let tx = conn.transaction()?;
-        let n = tx.execute(
+        let id: Option<String> = tx
+            .query_row(
+                "SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1",
+                [],
+                |r| r.get(0),
+            )
+            .optional()?;
+        let Some(id) = id else {
+            return Ok(None);
+        };
+        tx.execute(
             "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?2,
-             progress = 0, sim_time_s = 0, eta_s = NULL
-             WHERE id = ?1 AND status = 'queued'",
+             progress = 0, sim_time_s = 0, eta_s = NULL WHERE id = ?1",
             params![id, now()],
         )?;
-        if n == 0 {
-            return Ok(None);
-        }
         tx.execute("DELETE FROM samples WHERE job_id = ?1", params![id])?;
-        let design: String =
-            tx.query_row("SELECT design FROM jobs WHERE id = ?1", params![id], |r| {
-                r.get(0)
-            })?;
+        let (design, attempt): (String, u32) = tx.query_row(
+            "SELECT design, attempts FROM jobs WHERE id = ?1",
+            params![id],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )?;
         tx.commit()?;
-        Ok(Some(serde_json::from_str(&design)?))
+        Ok(Some(Claim {
+            id,
+            design: serde_json::from_str(&design)?,
+            worker: worker.to_string(),
+            attempt,
+        }))
     }
 
-    /// Cancels a job that is still queued; false if it is not queued.
-    pub fn cancel_queued(&self, id: &str) -> anyhow::Result<bool> {
+    fn cancel_queued(&self, id: &str) -> anyhow::Result<bool> {
         let n = self.conn().execute(
             "UPDATE jobs SET status = 'cancelled', finished_at = ?2
              WHERE id = ?1 AND status = 'queued'",
@@ -370,37 +266,50 @@ impl Store {
         Ok(n == 1)
     }
 
-    /// Stores one sample and the job's progress with it.
-    pub fn add_sample(
+    /// Only this process runs the jobs: the worker reads the cancel flag of the server's
+    /// hub, so there is nothing to store.
+    fn request_cancel(&self, id: &str) -> anyhow::Result<bool> {
+        let n: i64 = self.conn().query_row(
+            "SELECT COUNT(*) FROM jobs WHERE id = ?1 AND status = 'running'",
+            params![id],
+            |r| r.get(0),
+        )?;
+        Ok(n == 1)
+    }
+
+    fn add_sample(
         &self,
-        id: &str,
+        claim: &Claim,
         s: &StoredSample,
         progress: f64,
         sim_time_s: f64,
         eta_s: Option<f64>,
-    ) -> anyhow::Result<()> {
+    ) -> anyhow::Result<bool> {
         let mut conn = self.conn();
         let tx = conn.transaction()?;
         tx.execute(
             "INSERT OR REPLACE INTO samples (job_id, idx, json, csv) VALUES (?1, ?2, ?3, ?4)",
-            params![id, s.index as i64, s.json.to_string(), s.csv],
+            params![claim.id, s.index as i64, s.json.to_string(), s.csv],
         )?;
         tx.execute(
             "UPDATE jobs SET progress = ?2, sim_time_s = ?3, eta_s = ?4 WHERE id = ?1",
-            params![id, progress, sim_time_s, eta_s],
+            params![claim.id, progress, sim_time_s, eta_s],
         )?;
         tx.commit()?;
-        Ok(())
+        Ok(true)
     }
 
-    /// Records how a run ended.
-    pub fn finish(
+    fn heartbeat(&self, _claim: &Claim) -> anyhow::Result<Beat> {
+        Ok(Beat::Running)
+    }
+
+    fn finish(
         &self,
-        id: &str,
+        claim: &Claim,
         status: Status,
         summary: Option<&serde_json::Value>,
         error: Option<&str>,
-    ) -> anyhow::Result<()> {
+    ) -> anyhow::Result<bool> {
         let done = status == Status::Done;
         self.conn().execute(
             "UPDATE jobs SET status = ?2, summary = ?3, error = ?4, finished_at = ?5,
@@ -408,7 +317,7 @@ impl Store {
              progress = CASE WHEN ?6 THEN 1 ELSE progress END
              WHERE id = ?1",
             params![
-                id,
+                claim.id,
                 status.as_str(),
                 summary.map(|s| s.to_string()),
                 error,
@@ -416,16 +325,14 @@ impl Store {
                 done
             ],
         )?;
-        Ok(())
+        Ok(true)
     }
 
-    /// One job with its summary and design; `None` if there is no such job.
-    pub fn job(&self, id: &str) -> anyhow::Result<Option<Job>> {
+    fn job(&self, id: &str) -> anyhow::Result<Option<Job>> {
         load_job(&self.conn(), id)
     }
 
-    /// Every job, newest first, without summaries and designs.
-    pub fn jobs(&self) -> anyhow::Result<Vec<Job>> {
+    fn jobs(&self) -> anyhow::Result<Vec<Job>> {
         let conn = self.conn();
         let sql = format!("SELECT {JOB_COLUMNS} FROM jobs ORDER BY seq DESC");
         let mut st = conn.prepare(&sql)?;
@@ -437,8 +344,7 @@ impl Store {
         Ok(out)
     }
 
-    /// Counts of jobs per status.
-    pub fn counts(&self) -> anyhow::Result<Vec<(String, u64)>> {
+    fn counts(&self) -> anyhow::Result<Vec<(String, u64)>> {
         let conn = self.conn();
         let mut st = conn.prepare("SELECT status, COUNT(*) FROM jobs GROUP BY status")?;
         let rows = st
@@ -447,8 +353,7 @@ impl Store {
         Ok(rows)
     }
 
-    /// The job's samples so far, in order; `after` skips those with a smaller or equal index.
-    pub fn samples(&self, id: &str, after: Option<u64>) -> anyhow::Result<Vec<StoredSample>> {
+    fn samples(&self, id: &str, after: Option<u64>) -> anyhow::Result<Vec<StoredSample>> {
         let conn = self.conn();
         let mut st = conn.prepare(
             "SELECT idx, json, csv FROM samples WHERE job_id = ?1 AND idx > ?2 ORDER BY idx",
@@ -538,6 +443,7 @@ fn row_job(r: &rusqlite::Row<'_>) -> rusqlite::Result<anyhow::Result<Job>> {
             started_at: r.get(9)?,
             finished_at: r.get(10)?,
             attempts: r.get(11)?,
+            worker: None,
             notes,
             error: r.get(13)?,
             summary: None,
@@ -555,89 +461,32 @@ fn row_job(r: &rusqlite::Row<'_>) -> rusqlite::Result<anyhow::Result<Job>> {
     Ok(Ok(job(status, notes)?))
 }
 
-/// The current time as RFC 3339 UTC with milliseconds (`2026-12-13T08:25:37.123Z`).
-pub fn now() -> String {
-    rfc3339(SystemTime::now())
-}
-
-pub fn rfc3339(t: SystemTime) -> String {
-    let d = t.duration_since(UNIX_EPOCH).unwrap_or_default();
-    let secs = d.as_secs();
-    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + if month <= 2 { 1 } else { 0 };
-    format!(
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
-        rem / 3600,
-        rem / 60 % 60,
-        rem % 60,
-        d.subsec_millis()
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::Duration;
 
-    #[test]
-    fn rfc3339_matches_known_instants() {
-        let at = |s: u64, ms: u64| rfc3339(UNIX_EPOCH + Duration::from_millis(s * 1000 + ms));
-        assert_eq!(at(0, 0), "1970-01-01T00:00:00.000Z");
-        assert_eq!(at(951_782_400, 5), "2000-02-29T00:00:00.005Z");
-        assert_eq!(at(1_796_718_337, 123), "2026-12-08T08:25:37.123Z");
-    }
-
-    fn temp_store(name: &str) -> (Store, std::path::PathBuf) {
+    fn temp_dir(name: &str) -> std::path::PathBuf {
         let dir = std::env::temp_dir().join(format!("sealdem-store-{}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
-        (Store::open(&dir.join("sealdem.sqlite")).unwrap(), dir)
+        dir
     }
 
     #[test]
-    fn queue_limit_and_requeue_after_an_interrupted_attempt() {
-        let (st, dir) = temp_store("queue");
-        let d = serde_json::json!({"name": "x"});
-        let a = st.insert_job("a", "x", None, &d, 1.0, 2).unwrap().unwrap();
-        assert_eq!(a.status, Status::Queued);
-        assert!(st.insert_job("b", "x", None, &d, 1.0, 2).unwrap().is_some());
-        assert!(st.insert_job("c", "x", None, &d, 1.0, 2).unwrap().is_none());
-        assert_eq!(st.queued_ids().unwrap(), ["a", "b"]);
-        assert!(st.claim("a").unwrap().is_some());
-        assert!(st.claim("a").unwrap().is_none(), "claimed twice");
-        let s = StoredSample {
-            index: 0,
-            json: serde_json::json!({"t_s": 0.0}),
-            csv: "0".into(),
-        };
-        st.add_sample("a", &s, 0.5, 0.5, Some(1.0)).unwrap();
-        assert!(st.cancel_queued("b").unwrap());
-        assert!(
-            !st.cancel_queued("a").unwrap(),
-            "a running job is not queued"
-        );
-        // The server dies with `a` running: on restart it is queued again, without samples.
-        drop(st);
-        let st = Store::open(&dir.join("sealdem.sqlite")).unwrap();
-        assert_eq!(st.requeue_interrupted().unwrap(), ["a"]);
-        let a = st.job("a").unwrap().unwrap();
-        assert_eq!(a.status, Status::Queued);
-        assert_eq!(a.progress, 0.0);
-        assert_eq!(a.notes, [RERUN_NOTE]);
-        assert!(st.samples("a", None).unwrap().is_empty());
-        assert!(st.claim("a").unwrap().is_some());
-        assert_eq!(st.job("a").unwrap().unwrap().attempts, 2);
-        let list: Vec<String> = st.jobs().unwrap().into_iter().map(|j| j.id).collect();
-        assert_eq!(list, ["b", "a"], "newest first");
+    fn the_embedded_store_keeps_the_store_contract() {
+        let dir = temp_dir("contract");
+        let path = dir.join("sealdem.sqlite");
+        let open = || -> Box<dyn Store> { Box::new(SqliteStore::open(&path).unwrap()) };
+        super::super::tests::store_contract(open(), &open);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_embedded_store_inserts_sweeps_whole() {
+        let dir = temp_dir("sweep");
+        super::super::tests::sweep_contract(Box::new(
+            SqliteStore::open(&dir.join("sealdem.sqlite")).unwrap(),
+        ));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
