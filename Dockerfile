@@ -31,11 +31,14 @@ VOLUME ["/home/sealdem/sealdem-data"]
 # (viewer URL rerun+http://HOST:9876/proxy).
 EXPOSE 8080 9876
 # No curl in the slim image: bash's /dev/tcp sends one HTTP/1.0 request and the check
-# passes when the answer is 200 with status ok.
+# passes when the answer is 200 with status ok. A `sealdem worker` container has no HTTP
+# port: it is healthy while it runs.
 HEALTHCHECK --interval=30s --timeout=5s --start-period=10s --retries=3 \
-    CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/8080 && printf 'GET /api/health HTTP/1.0\\r\\nHost: localhost\\r\\n\\r\\n' >&3 && r=$(cat <&3) && [[ $r == 'HTTP/1.'[01]' 200'* && $r == *'\"status\":\"ok\"'* ]]"]
+    CMD ["bash", "-c", "[[ $(tr '\\0' ' ' </proc/1/cmdline) == *' worker '* ]] && exit 0; exec 3<>/dev/tcp/127.0.0.1/8080 && printf 'GET /api/health HTTP/1.0\\r\\nHost: localhost\\r\\n\\r\\n' >&3 && r=$(cat <&3) && [[ $r == 'HTTP/1.'[01]' 200'* && $r == *'\"status\":\"ok\"'* ]]"]
 ENTRYPOINT ["/usr/local/bin/sealdem"]
 # Inside the container the service must listen on every interface for the published ports;
 # the addresses are given explicitly, as everywhere (the Rerun endpoint takes the IP of
 # --listen).
+# The same image is a worker for a server with --database postgres://…: run it with the
+# command `worker --database postgres://… --server http://SERVER:8080` (see the README).
 CMD ["serve", "--listen", "0.0.0.0:8080", "--data", "/home/sealdem/sealdem-data", "--rerun-grpc-port", "9876"]
