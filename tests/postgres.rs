@@ -68,16 +68,25 @@ struct Server {
     base: String,
     port: u16,
     agent: ureq::Agent,
+    /// The viewer URL of its Rerun endpoint (with `--rerun-grpc-port`).
+    rerun: Option<String>,
 }
 
 impl Server {
     fn start(data: &Path, args: &[&str]) -> Server {
         let sp = support::spawn_serve(data, args);
+        let rerun = args.contains(&"--rerun-grpc-port").then(|| {
+            let l = sp.next_line();
+            l.strip_prefix("rerun grpc on ")
+                .unwrap_or_else(|| panic!("unexpected line {l:?}"))
+                .to_string()
+        });
         Server {
             base: format!("http://{}", sp.addr),
             port: sp.port,
             _proc: Proc(sp.child),
             agent: support::agent(),
+            rerun,
         }
     }
 
@@ -190,12 +199,17 @@ fn start_worker(db: &str, server: &Server, name: &str, dir: &Path, timeout_s: &s
     Proc(child)
 }
 
-/// A summary without what depends on the machine's speed and load.
+/// A summary without what depends on the machine's speed and load, and on where the
+/// recording was streamed.
 fn deterministic(summary: &Value) -> Value {
     let mut s = summary.clone();
     for k in ["wall_seconds", "particle_steps_per_second", "stage_seconds"] {
         s.as_object_mut().unwrap().remove(k);
     }
+    s["recording"]
+        .as_object_mut()
+        .expect("the summary says what the recording holds")
+        .remove("grpc_url");
     s
 }
 
@@ -297,8 +311,11 @@ fn a_sweep_split_between_two_workers_survives_a_killed_one_and_matches_the_embed
             "0",
             "--heartbeat-timeout-s",
             "3",
+            "--rerun-grpc-port",
+            "0",
         ],
     );
+    let rerun = server.rerun.clone().unwrap();
     let h = server.get_json("/api/health");
     assert_eq!(h["database"], "postgres", "{h}");
     let mut w1 = Some(start_worker(&db, &server, "w1", &root, "3"));
@@ -372,6 +389,12 @@ fn a_sweep_split_between_two_workers_survives_a_killed_one_and_matches_the_embed
         assert_eq!(file, ref_file, "{point}");
         assert_eq!(summary, ref_summary, "{point}: the summary differs");
         assert_eq!(summary.0["status"], "done");
+    }
+    // The workers streamed each recording to the server's Rerun endpoint, which
+    // /api/health advertises.
+    for id in &ids {
+        let j = server.get_json(&format!("/api/jobs/{id}"));
+        assert_eq!(j["summary"]["recording"]["grpc_url"], json!(rerun), "{j}");
     }
 
     // The remote job was live on the server's WebSocket: its samples in order, then done.
