@@ -59,6 +59,9 @@ impl Host for Shared {
             return Ok(None);
         };
         let live = super::register(&mut hub, &claim.id);
+        // A queued job carries no cancel (cancelling a queued job removes it from the hub);
+        // a flag left from an earlier attempt (a lost claim) must not stop this one.
+        live.cancel.store(false, Ordering::SeqCst);
         Ok(Some((claim, live)))
     }
 
