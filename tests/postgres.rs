@@ -310,7 +310,7 @@ fn a_sweep_split_between_two_workers_survives_a_killed_one_and_matches_the_embed
             "--workers",
             "0",
             "--heartbeat-timeout-s",
-            "3",
+            "5",
             "--rerun-grpc-port",
             "0",
         ],
@@ -318,8 +318,8 @@ fn a_sweep_split_between_two_workers_survives_a_killed_one_and_matches_the_embed
     let rerun = server.rerun.clone().unwrap();
     let h = server.get_json("/api/health");
     assert_eq!(h["database"], "postgres", "{h}");
-    let mut w1 = Some(start_worker(&db, &server, "w1", &root, "3"));
-    let _w2 = start_worker(&db, &server, "w2", &root, "3");
+    let mut w1 = Some(start_worker(&db, &server, "w1", &root, "5"));
+    let _w2 = start_worker(&db, &server, "w2", &root, "5");
     let t0 = Instant::now();
     let ids = server.submit_sweep(&sweep());
     assert_eq!(ids.len(), 8);

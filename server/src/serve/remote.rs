@@ -130,8 +130,9 @@ impl Host for Remote {
         Some(heartbeat_interval(self.config.heartbeat_timeout))
     }
 
-    /// Sends every finished file of the job folder (not the `.part` of an unfinished one),
-    /// each tried three times.
+    /// Sends every finished file of the job folder (not the `.part` of an unfinished one).
+    /// A failed send is tried again for about two minutes (the server may be restarting;
+    /// the heartbeats go on meanwhile, so the job stays this worker's).
     fn deliver(&self, claim: &Claim, dir: &Path) -> anyhow::Result<()> {
         let mut files: Vec<PathBuf> = match std::fs::read_dir(dir) {
             Ok(rd) => rd
@@ -147,21 +148,24 @@ impl Host for Remote {
                 .file_name()
                 .and_then(|n| n.to_str())
                 .context("a job file name is not UTF-8")?;
-            let mut tries = 0;
+            let mut waits = UPLOAD_RETRY_WAITS_S.iter();
             loop {
-                tries += 1;
                 match self.upload(claim, name, &path) {
                     Ok(()) => break,
-                    Err(e) if tries < 3 => {
-                        tracing::warn!(
-                            job = claim.id,
-                            file = name,
-                            error = format!("{e:#}"),
-                            "upload failed; trying again"
-                        );
-                        std::thread::sleep(Duration::from_secs(2));
-                    }
-                    Err(e) => return Err(e),
+                    // The server refused it (4xx): trying again would not help.
+                    Err(e) if e.downcast_ref::<Refused>().is_some() => return Err(e),
+                    Err(e) => match waits.next() {
+                        Some(&w) => {
+                            tracing::warn!(
+                                job = claim.id,
+                                file = name,
+                                error = format!("{e:#}"),
+                                "sending the file failed; trying again in {w} s"
+                            );
+                            std::thread::sleep(Duration::from_secs(w));
+                        }
+                        None => return Err(e),
+                    },
                 }
             }
         }
@@ -194,11 +198,30 @@ impl Remote {
         let mut resp = req.send(file).with_context(|| format!("PUT {url}"))?;
         if !resp.status().is_success() {
             let body = resp.body_mut().read_to_string().unwrap_or_default();
-            anyhow::bail!("PUT {url}: {} {body}", resp.status());
+            let m = format!("PUT {url}: {} {body}", resp.status());
+            if resp.status().is_client_error() {
+                return Err(Refused(m).into());
+            }
+            anyhow::bail!(m);
         }
         Ok(())
     }
 }
+
+/// The server answered a job file with a 4xx status.
+#[derive(Debug)]
+struct Refused(String);
+
+impl std::fmt::Display for Refused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Refused {}
+
+/// Waits between tries of sending a job file (about two minutes in all).
+const UPLOAD_RETRY_WAITS_S: [u64; 8] = [1, 2, 4, 8, 15, 30, 30, 30];
 
 /// The header naming the uploading worker (it must hold the job's current claim).
 pub const WORKER_HEADER: &str = "x-sealdem-worker";
