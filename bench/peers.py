@@ -13,7 +13,7 @@ definition of `sim::scene::bench::bed_stats`) and the mean coordination number
 bed, compared with LIGGGHTS's.
 
 Usage: bench/peers.py SEALDEM_BIN WORKDIR [--particles N] [--steps S] [--dilute-steps S]
-       [--repeats R] [--no-lammps] [--no-mpi]
+       [--repeats R] [--no-lammps] [--no-mpi] [--cases dense,dilute] [--reuse-settled]
 Prints the table (Markdown) at the end and writes WORKDIR/peers.json.
 """
 import argparse
@@ -308,6 +308,8 @@ def main():
     ap.add_argument("--no-lammps", action="store_true")
     ap.add_argument("--no-mpi", action="store_true")
     ap.add_argument("--cases", default="dense,dilute")
+    ap.add_argument("--reuse-settled", action="store_true",
+                    help="reuse the peers' settled beds from an earlier run in WORKDIR")
     a = ap.parse_args()
     w = os.path.abspath(a.work)
     os.makedirs(w, exist_ok=True)
@@ -381,6 +383,15 @@ def main():
                 restart = os.path.join(cw, f"{name}-settled.restart")
                 open(inp, "w").write(gen(data, dt, skin, d0["settle_steps"], dump, restart))
                 log = os.path.join(cw, f"{name}-settle.log")
+                if a.reuse_settled and os.path.exists(dump) and os.path.exists(restart) \
+                        and loop_times(log):
+                    # The peer's settled bed of an earlier run in this WORKDIR (it depends
+                    # only on the shared initial state, which `--export-data` rewrote).
+                    print(f"# {name}: reusing the settled bed of {log}", file=sys.stderr)
+                    info[name] = bed_from_dump(dump)
+                    info[name]["settle_procs"] = loop_times(log)[-1][1]
+                    info[name]["reused"] = True
+                    continue
                 cmd = (mpi or []) + exe + ["-in", inp, "-log", log + ".lmp"]
                 print(f"# {name}: settling {d0['settle_steps']} steps ({' '.join(cmd)})", file=sys.stderr)
                 secs, _ = run(cmd, log, cw)

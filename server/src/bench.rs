@@ -27,8 +27,8 @@ fn status_bytes(key: &str) -> Option<u64> {
 }
 
 /// CPU time used so far by all threads of this process, seconds (the sum of the first
-/// field of every `/proc/self/task/*/schedstat`, in ns). With the machine shared, CPU time
-/// is the figure that other processes' load does not distort (for one thread).
+/// field of every `/proc/self/task/*/schedstat`, in ns). Threads that have ended are not
+/// counted, so a difference spans only threads that lived throughout.
 pub fn process_cpu_seconds() -> Option<f64> {
     let mut ns: u64 = 0;
     for t in std::fs::read_dir("/proc/self/task").ok()? {
@@ -37,6 +37,20 @@ pub fn process_cpu_seconds() -> Option<f64> {
         ns += s.split_whitespace().next()?.parse::<u64>().ok()?;
     }
     Some(ns as f64 * 1e-9)
+}
+
+/// CPU time used so far by the calling thread, seconds (`/proc/thread-self/schedstat`, ns).
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(s.split_whitespace().next()?.parse::<u64>().ok()? as f64 * 1e-9)
+}
+
+/// CPU time used so far by the threads of the current rayon pool, seconds. With the
+/// machine shared, CPU time is the figure that other processes' load distorts least (for
+/// one thread); the pool's own threads are counted, not the process's, whose other threads
+/// (an earlier pool winding down) would come and go during the timing.
+pub fn pool_cpu_seconds() -> Option<f64> {
+    rayon::broadcast(|_| thread_cpu_seconds()).into_iter().sum()
 }
 
 pub fn machine() -> serde_json::Value {
@@ -59,7 +73,7 @@ pub fn machine() -> serde_json::Value {
 fn time_steps(world: &mut World, steps: u64) -> anyhow::Result<(f64, f64, Option<f64>)> {
     world.timers = Default::default();
     let mut contacts = 0.0;
-    let cpu0 = process_cpu_seconds();
+    let cpu0 = pool_cpu_seconds();
     let t0 = Instant::now();
     for s in 0..steps {
         world.step().map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -68,7 +82,7 @@ fn time_steps(world: &mut World, steps: u64) -> anyhow::Result<(f64, f64, Option
         }
     }
     let wall = t0.elapsed().as_secs_f64();
-    let cpu = match (cpu0, process_cpu_seconds()) {
+    let cpu = match (cpu0, pool_cpu_seconds()) {
         (Some(a), Some(b)) => Some(b - a),
         _ => None,
     };

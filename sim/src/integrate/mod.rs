@@ -35,7 +35,10 @@ pub fn kick_drift(p: &mut ParticleSet, dt: f64, gravity: Vec3) -> (f64, usize, O
             w[k] += torque[i] * (inv_inertia[i] * half);
             let dx = v[k] * dt;
             x[k] += dx;
-            let m = dx.length() / radius[i];
+            // Squared move over squared radius: no square root per particle (the worst
+            // one's is taken once, below).
+            let r = radius[i];
+            let m = dx.length_squared() / (r * r);
             if m > worst {
                 worst = m;
                 worst_i = i;
@@ -44,7 +47,7 @@ pub fn kick_drift(p: &mut ParticleSet, dt: f64, gravity: Vec3) -> (f64, usize, O
                 bad = Some(i);
             }
         }
-        (worst, worst_i, bad)
+        (worst.sqrt(), worst_i, bad)
     });
     res.into_iter().fold((0.0, 0, None), |acc, r| {
         let (w, wi) = if r.0 > acc.0 {

@@ -212,9 +212,11 @@ impl NeighbourList {
                 .iter()
                 .map(|&i| grid.cell_of(p.pos[i as usize]))
                 .collect();
-            let mut idx: Vec<u32> = (0..keep.len() as u32).collect();
-            idx.sort_by_key(|&k| cells[k as usize]);
-            idx.into_iter().map(|k| keep[k as usize]).collect()
+            counting_sort(&cells, grid.cells)
+                .0
+                .into_iter()
+                .map(|k| keep[k as usize])
+                .collect()
         } else {
             keep.clone()
         };
@@ -275,7 +277,9 @@ impl NeighbourList {
             }
         }
         drop(old);
-        carried.sort_by_key(|c| (c.0, c.1));
+        // Keys are unique (one entry per pair), so an unstable sort gives the one order; it
+        // is linear on the already sorted list of a rebuild that kept the particle order.
+        carried.sort_unstable_by_key(|c| (c.0, c.1));
         // 6. Entries (reals + ghosts) sorted by cell.
         let mut entries: Vec<(u32, u32, u8)> = Vec::with_capacity(n + ghosts.len()); // (cell, real, img)
         let mut epos: Vec<Vec3> = Vec::with_capacity(n + ghosts.len());
@@ -288,18 +292,11 @@ impl NeighbourList {
             entries.push((grid.cell_of(g.2), real, g.1));
             epos.push(g.2);
         }
-        let mut perm: Vec<u32> = (0..entries.len() as u32).collect();
-        perm.sort_by_key(|&k| entries[k as usize].0);
+        let ecells: Vec<u32> = entries.iter().map(|e| e.0).collect();
+        let (perm, cell_start) = counting_sort(&ecells, grid.cells);
         let sorted_pos: Vec<Vec3> = perm.iter().map(|&k| epos[k as usize]).collect();
         let sorted_idx: Vec<u32> = perm.iter().map(|&k| entries[k as usize].1).collect();
         let sorted_img: Vec<u8> = perm.iter().map(|&k| entries[k as usize].2).collect();
-        let mut cell_start = vec![0u32; grid.cells + 1];
-        for &k in &perm {
-            cell_start[entries[k as usize].0 as usize + 1] += 1;
-        }
-        for c in 0..grid.cells {
-            cell_start[c + 1] += cell_start[c];
-        }
         // 7. Pair search, per particle, in fixed chunks.
         let skin = self.skin;
         let pos = &p.pos;
@@ -498,6 +495,26 @@ impl NeighbourList {
     }
 }
 
+/// Stable counting sort of `keys` (each below `n_keys`): the permutation that sorts them
+/// (the order `sort_by_key` would give, in linear time) and the start of each key's run
+/// (len `n_keys + 1`).
+fn counting_sort(keys: &[u32], n_keys: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; n_keys + 1];
+    for &c in keys {
+        start[c as usize + 1] += 1;
+    }
+    for c in 0..n_keys {
+        start[c + 1] += start[c];
+    }
+    let mut next = start.clone();
+    let mut perm = vec![0u32; keys.len()];
+    for (k, &c) in keys.iter().enumerate() {
+        perm[next[c as usize] as usize] = k as u32;
+        next[c as usize] += 1;
+    }
+    (perm, start)
+}
+
 /// A dense uniform grid over a box.
 #[derive(Clone, Copy, Debug)]
 struct Grid {
@@ -546,5 +563,18 @@ impl Grid {
     fn cell_of(&self, x: Vec3) -> u32 {
         let (a, b, c) = self.coords(x);
         self.linear(a, b, c) as u32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn counting_sort_is_the_stable_sort() {
+        let keys = [3u32, 1, 3, 0, 1, 1, 4, 0];
+        let (perm, start) = super::counting_sort(&keys, 5);
+        let mut want: Vec<u32> = (0..keys.len() as u32).collect();
+        want.sort_by_key(|&k| keys[k as usize]);
+        assert_eq!(perm, want);
+        assert_eq!(start, vec![0, 2, 5, 5, 7, 8]);
     }
 }
