@@ -240,14 +240,24 @@ async function health() {
   }
 }
 
-async function poll() {
+/** Reads the jobs and the sweeps; the banner names whichever could not be read. */
+async function refreshLists() {
+  const problems = [];
   try {
     await jobs.refresh();
-    await sweeps.refresh();
-    banner("");
   } catch (e) {
-    banner(`Cannot read the jobs list: ${e.message}. Retrying…`);
+    problems.push(`the jobs list: ${e.message}`);
   }
+  try {
+    await sweeps.refresh();
+  } catch (e) {
+    problems.push(`the sweeps: ${e.message}`);
+  }
+  banner(problems.length ? `Cannot read ${problems.join("; ")}. Retrying…` : "");
+}
+
+async function poll() {
+  await refreshLists();
   health();
   setTimeout(poll, POLL_MS);
 }
@@ -285,14 +295,9 @@ async function start() {
   loadPreset(select.value);
   sweeps.refreshPaths();
   $("submit").disabled = false;
-  try {
-    await jobs.refresh();
-    // Chart the newest job on arrival, so a reload shows where things were.
-    if (jobs.order.length > 0) jobs.tick(jobs.order[0]);
-    await sweeps.refresh();
-  } catch (e) {
-    banner(`Cannot read the jobs list: ${e.message}. Retrying…`);
-  }
+  await refreshLists();
+  // Chart the newest job on arrival, so a reload shows where things were.
+  if (jobs.order.length > 0) jobs.tick(jobs.order[0]);
   setTimeout(poll, POLL_MS);
 }
 
