@@ -208,6 +208,15 @@ async function main() {
   const presetCount = await page.locator("#preset option").count();
   check(presetCount >= 16, "every preset is listed", `${presetCount} options`);
   await page.evaluate(() => (window.__sameDocument = true));
+  await page.locator("#sweeps-empty").waitFor({ state: "visible" });
+  check(
+    (await page.isVisible("#jobs-empty")) &&
+      (await page.isVisible("#charts-empty")) &&
+      (await page.isVisible("#effect-empty")) &&
+      (await page.isHidden("#sweeps-table")) &&
+      (await page.isHidden("#jobs-table")),
+    "a fresh server's page says there are no jobs, charts or sweeps yet (no empty tables)",
+  );
 
   const slot = page.locator('input[data-path="gap.slot_mm"]');
   const duration = page.locator('input[data-path="run.duration_s"]');
