@@ -281,9 +281,10 @@ def bed_from_dump(path):
     }
 
 
-def version_of(cmd):
+def version_of(cmd, cwd):
+    """The banner line of `cmd` (run in `cwd`: LIGGGHTS writes log.liggghts there)."""
     try:
-        out = subprocess.run(cmd, capture_output=True, text=True, timeout=60).stdout
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=cwd).stdout
     except Exception as e:  # noqa: BLE001
         return f"unknown ({e})"
     for l in out.splitlines():
@@ -323,8 +324,8 @@ def main():
                      if l.startswith("model name")), ""),
         "cores": os.cpu_count(),
         "versions": {
-            "liggghts": f"{version_of(['liggghts', '-h'])} (Debian {dpkg_version('liggghts')})",
-            "lammps": f"{version_of(['lmp', '-h'])} (Debian {dpkg_version('lammps')})",
+            "liggghts": f"{version_of(['liggghts', '-h'], w)} (Debian {dpkg_version('liggghts')})",
+            "lammps": f"{version_of(['lmp', '-h'], w)} (Debian {dpkg_version('lammps')})",
             "sealdem": subprocess.run([sealdem, "--version"], capture_output=True, text=True).stdout.strip(),
         },
         "lammps_tsuji_e": lammps_tsuji_e()[0],
