@@ -9,6 +9,7 @@
 # It takes about an hour of CPU. A preset that fails its stability guard shows as `failed`
 # with the check that fired.
 #   [THREADS=N] bench/presets.sh [NAME ...]          (default: every preset)
+#   bench/presets.sh --report [NAME ...]   only the table, of the presets already run
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/sealdem-target}"
@@ -17,11 +18,17 @@ cargo build --release --locked -p sealdem >&2
 bin="$(mktemp -d)/sealdem"
 cp "$CARGO_TARGET_DIR/release/sealdem" "$bin"
 threads="${THREADS:-1}"
+report_only=0
+if [ "${1:-}" = "--report" ]; then
+    report_only=1
+    shift
+fi
 if [ "$#" -eq 0 ]; then
     set -- $("$bin" presets | python3 -c 'import json, sys; print(" ".join(json.load(sys.stdin)))')
 fi
 mkdir -p out/presets
 for name in "$@"; do
+    [ "$report_only" = 1 ] && break
     cut -d' ' -f1 /proc/loadavg > "out/presets/$name.load"
     /usr/bin/time -f '%U %S' -o "out/presets/$name.cpu" \
         "$bin" run --preset "$name" --out "out/presets/$name" --threads "$threads" --quiet || true

@@ -209,7 +209,8 @@ pub enum Command {
     /// What each reduction of the seal model costs in accuracy: a reference run (dt 10 % of
     /// Rayleigh, the unsoftened regolith, the smallest periodic sector) and variants
     /// that each coarsen one reduction, judged by their error in leakage rate, gap mass and
-    /// mean torque against it and charted against CPU time with the Pareto front
+    /// mean torque against it and charted against their cost (grains × steps; the CPU
+    /// seconds beside it) with the Pareto front
     /// (study.csv, study.json, study.svg; every run's job folder under OUT/runs/, reused
     /// when the study is run again).
     Study {

@@ -2,7 +2,8 @@
 //! run (every reduction at its finest), then variants that each coarsen one reduction — time
 //! step fraction, stiffness scale, sector, truncated size distribution — plus the presets'
 //! combination; each is judged by its error in leakage rate, gap mass and mean torque
-//! against the reference, and plotted against its CPU time with the Pareto front marked.
+//! against the reference, and plotted against its cost (grains × steps, with the CPU
+//! seconds it took beside it) with the Pareto front marked.
 //!
 //! Every run is an ordinary job folder under `OUT/runs/<variant>/` (design, series,
 //! summary; no recording) plus `cpu.json`, so a study that was interrupted continues where
@@ -124,7 +125,12 @@ pub struct Point {
     pub steps: u64,
     pub dt_s: f64,
     pub sector_deg: f64,
-    /// CPU seconds of the whole run (user + system, all threads), building included.
+    /// The run's cost: grains × steps. Deterministic, so the chart is the same on any
+    /// machine and under any load; on one core, time is nearly proportional to it (the
+    /// CPU seconds beside it say how nearly).
+    pub particle_steps: f64,
+    /// CPU seconds of the whole run (user + system, every thread), building included; NaN
+    /// where not measured.
     pub cpu_s: f64,
     pub wall_s: f64,
     pub leakage_rate_g_per_s: f64,
@@ -146,6 +152,26 @@ pub struct Point {
 struct Quiet;
 impl Progress for Quiet {}
 
+/// CPU seconds of this process so far, user + system, threads that have ended included
+/// (`/proc/self/stat`, in clock ticks of 10 ms): a run's pool and the builder's threads come
+/// and go, and a sum over the live threads would lose what they used.
+fn cpu_seconds_total() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    // The fields after the command name, which is in parentheses and may hold spaces:
+    // utime and stime are the 12th and 13th of them.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<f64> = rest
+        .split_whitespace()
+        .map(|v| v.parse().unwrap_or(f64::NAN))
+        .collect();
+    match (f.get(11), f.get(12)) {
+        (Some(u), Some(s)) => (u + s) / 100.0,
+        _ => f64::NAN,
+    }
+}
+
 #[derive(Serialize, serde::Deserialize)]
 struct Cost {
     cpu_s: f64,
@@ -154,20 +180,22 @@ struct Cost {
 /// Runs (or reads back) one variant into `dir`.
 fn run_variant(design: &Design, dir: &Path) -> anyhow::Result<(serde_json::Value, f64, bool)> {
     let finished = dir.join("summary.json");
-    if let (Ok(d), Ok(s), Ok(c)) = (
+    if let (Ok(d), Ok(s)) = (
         std::fs::read_to_string(dir.join("design.json")),
         std::fs::read_to_string(&finished),
-        std::fs::read_to_string(dir.join("cpu.json")),
     ) && Design::from_json(&d).ok().as_ref() == Some(design)
     {
         let s: serde_json::Value = serde_json::from_str(&s)?;
-        let c: Cost = serde_json::from_str(&c)?;
-        return Ok((s, c.cpu_s, true));
+        let cpu_s = std::fs::read_to_string(dir.join("cpu.json"))
+            .ok()
+            .and_then(|c| serde_json::from_str::<Cost>(&c).ok())
+            .map_or(f64::NAN, |c| c.cpu_s);
+        return Ok((s, cpu_s, true));
     }
-    let cpu0 = crate::bench::process_cpu_seconds().unwrap_or(f64::NAN);
+    let cpu0 = cpu_seconds_total();
     let scene = build(design).map_err(|e| anyhow::anyhow!("{}", e[0]))?;
     let outcome = run_scene(scene, dir, &mut Quiet)?;
-    let cpu_s = crate::bench::process_cpu_seconds().unwrap_or(f64::NAN) - cpu0;
+    let cpu_s = cpu_seconds_total() - cpu0;
     write_atomic(
         &dir.join("cpu.json"),
         serde_json::to_string(&Cost { cpu_s })?.as_bytes(),
@@ -189,13 +217,17 @@ fn rel_error(x: f64, reference: f64) -> f64 {
 
 /// Marks the points no other finished point beats in both CPU time and error.
 fn mark_pareto(points: &mut [Point]) {
-    let judged: Vec<(f64, f64)> = points.iter().map(|p| (p.cpu_s, p.error)).collect();
+    let judged: Vec<(f64, f64)> = points.iter().map(|p| (p.particle_steps, p.error)).collect();
     for (i, p) in points.iter_mut().enumerate() {
         if !p.error.is_finite() || p.variant.axis.starts_with("reference") {
             continue;
         }
         p.pareto = !judged.iter().enumerate().any(|(j, &(c, e))| {
-            j != i && e.is_finite() && c <= p.cpu_s && e <= p.error && (c < p.cpu_s || e < p.error)
+            j != i
+                && e.is_finite()
+                && c <= p.particle_steps
+                && e <= p.error
+                && (c < p.particle_steps || e < p.error)
         });
     }
 }
@@ -243,11 +275,18 @@ pub fn run(a: StudyArgs) -> anyhow::Result<i32> {
         a.out.join("runs").display()
     );
     println!(
-        "{:<22} {:<18} {:>8} {:>9} {:>8} {:>11} {:>11} {:>11}  status",
-        "variant", "reduction", "grains", "CPU (s)", "dt (µs)", "leak err", "gap err", "torque err"
+        "{:<22} {:<18} {:>8} {:>10} {:>9} {:>8} {:>11} {:>11} {:>11}  status",
+        "variant",
+        "reduction",
+        "grains",
+        "grain-steps",
+        "CPU (s)",
+        "dt (µs)",
+        "leak err",
+        "gap err",
+        "torque err"
     );
-    // One pool for every run: its threads live until the study ends, so the CPU time of
-    // the process's threads (which forgets threads that have exited) only ever grows.
+    // One pool for every run (the runs go one after another).
     let mut points = crate::cli::with_threads(a.threads, || -> anyhow::Result<Vec<Point>> {
         let mut points: Vec<Point> = Vec::new();
         for v in &list {
@@ -279,6 +318,8 @@ pub fn run(a: StudyArgs) -> anyhow::Result<i32> {
                 steps: s["steps"].as_u64().unwrap_or(0),
                 dt_s: num(&s["dt"]),
                 sector_deg: num(&s["sector_deg"]),
+                particle_steps: s["particles"].as_f64().unwrap_or(f64::NAN)
+                    * s["steps"].as_f64().unwrap_or(f64::NAN),
                 cpu_s,
                 wall_s: num(&s["wall_seconds"]),
                 leakage_rate_g_per_s: num(&s["leakage_rate_g_per_s"]),
@@ -338,10 +379,11 @@ fn pct(e: f64) -> String {
 
 fn row(p: &Point) -> String {
     format!(
-        "{:<22} {:<18} {:>8} {:>9.1} {:>8.3} {:>11} {:>11} {:>11}  {}{}{}",
+        "{:<22} {:<18} {:>8} {:>10.3e} {:>9.1} {:>8.3} {:>11} {:>11} {:>11}  {}{}{}",
         p.variant.name,
         p.variant.axis,
         p.grains,
+        p.particle_steps,
         p.cpu_s,
         p.dt_s * 1e6,
         pct(p.leakage_rate_error),
@@ -357,7 +399,7 @@ fn row(p: &Point) -> String {
 
 fn write_files(dir: &Path, reference: &Design, points: &[Point]) -> anyhow::Result<()> {
     let mut csv = String::from(
-        "variant,reduction,overrides,status,failure,grains,steps,dt_s,sector_deg,cpu_s,wall_s,leakage_rate_g_per_s,final_gap_mass_g,mean_torque_Nm,leakage_rate_error,gap_mass_error,torque_error,error,pareto\n",
+        "variant,reduction,overrides,status,failure,grains,steps,particle_steps,dt_s,sector_deg,cpu_s,wall_s,leakage_rate_g_per_s,final_gap_mass_g,mean_torque_Nm,leakage_rate_error,gap_mass_error,torque_error,error,pareto\n",
     );
     let n = |v: f64| {
         if v.is_finite() {
@@ -369,7 +411,7 @@ fn write_files(dir: &Path, reference: &Design, points: &[Point]) -> anyhow::Resu
     for p in points {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{},{:.2},{:.2},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{:.2},{:.2},{},{},{},{},{},{},{},{}",
             p.variant.name,
             crate::plot::csv_field(&p.variant.axis),
             crate::plot::csv_field(&p.variant.overrides.join(" ")),
@@ -377,6 +419,7 @@ fn write_files(dir: &Path, reference: &Design, points: &[Point]) -> anyhow::Resu
             crate::plot::csv_field(p.failure.as_deref().unwrap_or("")),
             p.grains,
             p.steps,
+            p.particle_steps,
             p.dt_s,
             p.sector_deg,
             p.cpu_s,
@@ -408,7 +451,7 @@ fn write_files(dir: &Path, reference: &Design, points: &[Point]) -> anyhow::Resu
     Ok(())
 }
 
-/// Error against CPU time: one series per reduction, the runs the guard stopped at 100 %,
+/// Error against cost (grains × steps): one series per reduction, the runs the guard stopped at 100 %,
 /// the Pareto front as a line.
 fn chart(reference: &Design, points: &[Point]) -> Curve {
     let mut series = Vec::new();
@@ -435,7 +478,7 @@ fn chart(reference: &Design, points: &[Point]) -> Curve {
         );
         series.push(Series::points(
             label,
-            sel.iter().map(|p| p.cpu_s).collect(),
+            sel.iter().map(|p| p.particle_steps).collect(),
             sel.iter()
                 .map(|p| {
                     if p.status == "done" {
@@ -448,21 +491,21 @@ fn chart(reference: &Design, points: &[Point]) -> Curve {
         ));
     }
     let mut front: Vec<&Point> = points.iter().filter(|p| p.pareto).collect();
-    front.sort_by(|a, b| a.cpu_s.total_cmp(&b.cpu_s));
+    front.sort_by(|a, b| a.particle_steps.total_cmp(&b.particle_steps));
     if !front.is_empty() {
         series.push(Series::line(
             "Pareto front (no run is both cheaper and more accurate)",
-            front.iter().map(|p| p.cpu_s).collect(),
+            front.iter().map(|p| p.particle_steps).collect(),
             front.iter().map(|p| p.error.max(1e-4)).collect(),
         ));
     }
     let mut c = Curve::new(
         "study",
         &format!(
-            "{}: largest error in leakage rate, gap mass, mean torque vs CPU time (guard-stopped runs at 100 %)",
+            "{}: largest error in leakage rate, gap mass, mean torque vs cost (guard-stopped runs at 100 %)",
             reference.name
         ),
-        "CPU time of the run (s)",
+        "cost of the run: grains × steps",
         "relative error against the reference",
         series,
     );
@@ -475,7 +518,7 @@ fn chart(reference: &Design, points: &[Point]) -> Curve {
 mod tests {
     use super::*;
 
-    fn point(name: &str, cpu_s: f64, error: f64) -> Point {
+    fn point(name: &str, particle_steps: f64, error: f64) -> Point {
         Point {
             variant: Variant {
                 name: name.into(),
@@ -487,7 +530,8 @@ mod tests {
             steps: 0,
             dt_s: 0.0,
             sector_deg: 0.0,
-            cpu_s,
+            particle_steps,
+            cpu_s: f64::NAN,
             wall_s: 0.0,
             leakage_rate_g_per_s: 0.0,
             final_gap_mass_g: 0.0,
