@@ -240,6 +240,8 @@ fn stability_map_writes_its_table_and_chart_and_names_bad_flags() {
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     assert_eq!(rows.len(), 4, "two models × two steps: {csv}");
     for r in &rows {
         // The smallest step is each model's reference; twice the Rayleigh step is stopped.
@@ -742,6 +744,8 @@ fn a_study_judges_each_reduction_against_its_reference_and_reuses_finished_runs(
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let names: Vec<&str> = rows.iter().map(|r| r[0]).collect();
     assert_eq!(
         names,
@@ -750,7 +754,7 @@ fn a_study_judges_each_reduction_against_its_reference_and_reuses_finished_runs(
     );
     // The reference is the unsoftened regolith at 10 % of Rayleigh; the presets' defaults
     // soften it 20 times and take twice the fraction: a step about 9 times longer.
-    let dt = |r: &Vec<&str>| r[7].parse::<f64>().unwrap();
+    let dt = |r: &Vec<&str>| r[col("dt_s")].parse::<f64>().unwrap();
     let ratio = dt(&rows[2]) / dt(&rows[0]);
     assert!(
         (ratio - 2.0 * 20f64.sqrt()).abs() < 0.05,
@@ -764,7 +768,11 @@ fn a_study_judges_each_reduction_against_its_reference_and_reuses_finished_runs(
         .unwrap();
         assert_eq!(s["status"], "done", "{n}: {s}");
     }
-    assert_eq!(rows[0][17], "", "the reference has no error against itself");
+    assert_eq!(
+        rows[0][col("error")],
+        "",
+        "the reference has no error against itself"
+    );
     let svg = std::fs::read_to_string(dir.join("study.svg")).unwrap();
     assert!(
         svg.starts_with("<svg") && svg.contains("reference"),
