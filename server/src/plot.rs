@@ -307,6 +307,15 @@ pub fn svg(curve: &Curve) -> Result<String> {
     Ok(out)
 }
 
+/// A number as a CSV field: empty when it is not finite (not measured, not defined).
+pub fn csv_number(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        String::new()
+    }
+}
+
 /// A CSV field, quoted when it holds a comma, a quote or a line break.
 pub fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n', '\r']) {

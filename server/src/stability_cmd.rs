@@ -130,13 +130,7 @@ fn write_files(
     let mut csv = String::from(
         "rolling_model,dt_fraction,dt_s,steps,finished,check,failed_at_s,mean_height_m,coordination,height_error,coordination_error,max_overlap_fraction,verdict,wall_seconds\n",
     );
-    let num = |v: f64| {
-        if v.is_finite() {
-            format!("{v}")
-        } else {
-            String::new()
-        }
-    };
+    let num = crate::plot::csv_number;
     for p in points {
         let _ = writeln!(
             csv,

@@ -401,13 +401,7 @@ fn write_files(dir: &Path, reference: &Design, points: &[Point]) -> anyhow::Resu
     let mut csv = String::from(
         "variant,reduction,overrides,status,failure,grains,steps,particle_steps,dt_s,sector_deg,cpu_s,wall_s,leakage_rate_g_per_s,final_gap_mass_g,mean_torque_Nm,leakage_rate_error,gap_mass_error,torque_error,error,pareto\n",
     );
-    let n = |v: f64| {
-        if v.is_finite() {
-            format!("{v}")
-        } else {
-            String::new()
-        }
-    };
+    let n = crate::plot::csv_number;
     for p in points {
         let _ = writeln!(
             csv,
