@@ -240,8 +240,6 @@ fn stability_map_writes_its_table_and_chart_and_names_bad_flags() {
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     assert_eq!(rows.len(), 4, "two models × two steps: {csv}");
     for r in &rows {
         // The smallest step is each model's reference; twice the Rayleigh step is stopped.

@@ -91,18 +91,7 @@ impl Server {
     }
 
     fn get(&self, path: &str) -> (u16, Vec<u8>) {
-        let mut r = self
-            .agent
-            .get(format!("{}{path}", self.base))
-            .call()
-            .unwrap();
-        let body = r
-            .body_mut()
-            .with_config()
-            .limit(1 << 30)
-            .read_to_vec()
-            .unwrap();
-        (r.status().as_u16(), body)
+        support::get(&self.agent, &format!("{}{path}", self.base))
     }
 
     fn get_json(&self, path: &str) -> Value {

@@ -97,6 +97,18 @@ pub fn agent() -> ureq::Agent {
         .into()
 }
 
+/// GET `url`: the status and the whole body (up to 1 GiB).
+pub fn get(agent: &ureq::Agent, url: &str) -> (u16, Vec<u8>) {
+    let mut r = agent.get(url).call().unwrap();
+    let body = r
+        .body_mut()
+        .with_config()
+        .limit(1 << 30)
+        .read_to_vec()
+        .unwrap();
+    (r.status().as_u16(), body)
+}
+
 /// The venv with rerun-sdk 0.36.3 (`$SEALDEM_RERUN_VENV`, else `~/.cache/rerun-venv`, made
 /// by scripts/rerun-venv). Missing: `what` is skipped and says so, unless
 /// `SEALDEM_REQUIRE_RERUN_VENV=1`, which makes it a failure.

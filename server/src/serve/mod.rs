@@ -94,18 +94,7 @@ impl Config {
         if threads_per_job == 0 {
             anyhow::bail!("--threads-per-job: must be at least 1");
         }
-        let token = match token_file {
-            None => None,
-            Some(f) => {
-                let t = std::fs::read_to_string(f)
-                    .with_context(|| format!("--token-file: cannot read {}", f.display()))?;
-                let t = t.trim().to_string();
-                if t.is_empty() {
-                    anyhow::bail!("--token-file: {} is empty", f.display());
-                }
-                Some(t)
-            }
-        };
+        let token = read_token_file(token_file)?;
         Ok(Config {
             listen,
             data,
@@ -534,4 +523,19 @@ mod tests {
         assert!(e.to_string().starts_with("--rerun-grpc-port"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+/// The bearer token of `--token-file` (trimmed; an empty file is an error), shared by
+/// `sealdem serve` and `sealdem worker`.
+pub(crate) fn read_token_file(token_file: Option<&Path>) -> anyhow::Result<Option<String>> {
+    let Some(f) = token_file else {
+        return Ok(None);
+    };
+    let t = std::fs::read_to_string(f)
+        .with_context(|| format!("--token-file: cannot read {}", f.display()))?;
+    let t = t.trim().to_string();
+    if t.is_empty() {
+        anyhow::bail!("--token-file: {} is empty", f.display());
+    }
+    Ok(Some(t))
 }

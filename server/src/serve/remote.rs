@@ -66,18 +66,7 @@ impl WorkerConfig {
         if name.is_empty() || name.len() > 200 || name.chars().any(|c| c.is_control()) {
             anyhow::bail!("--name: must be 1 to 200 printable characters");
         }
-        let token = match token_file {
-            None => None,
-            Some(f) => {
-                let t = std::fs::read_to_string(f)
-                    .with_context(|| format!("--token-file: cannot read {}", f.display()))?;
-                let t = t.trim().to_string();
-                if t.is_empty() {
-                    anyhow::bail!("--token-file: {} is empty", f.display());
-                }
-                Some(t)
-            }
-        };
+        let token = super::read_token_file(token_file)?;
         let work = work.unwrap_or_else(|| {
             std::env::temp_dir().join(format!("sealdem-worker-{}", std::process::id()))
         });
