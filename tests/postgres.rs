@@ -1,8 +1,8 @@
 //! The service across processes through PostgreSQL (issue 7): one `sealdem serve
 //! --database postgres://…` and two `sealdem worker`s share a fresh database; a sweep of 8
 //! jobs is split between the workers, one of them is killed (SIGKILL) mid-job, and its job
-//! completes on the other with attempts = 2; every job's series and summary are identical
-//! to the same sweep run on one machine with the embedded store; the server's WebSocket
+//! completes on the other with attempts = 2; every job's series, summary and STL parts are
+//! identical to the same sweep run on one machine with the embedded store; the server's WebSocket
 //! shows a remote job live; a remote job can be cancelled. Bad `--database` values and an
 //! unreachable database or server are one-line errors naming the flag, exit code 2.
 //!
@@ -226,7 +226,9 @@ fn read_live(port: u16, id: &str) -> Vec<Value> {
 
 /// Sweep results by point: (series.csv from the API, the job folder's series.csv, the
 /// deterministic part of the job's summary from the API and of its summary.json).
-type Results = BTreeMap<String, (String, String, (Value, Value))>;
+/// Per sweep point: the series from the API and from the job folder, the summary (API, file),
+/// the STL parts listed (file, bytes).
+type Results = BTreeMap<String, (String, String, (Value, Value), Value)>;
 
 fn results(s: &Server, data: &Path, ids: &[String]) -> Results {
     let mut out = BTreeMap::new();
@@ -245,6 +247,19 @@ fn results(s: &Server, data: &Path, ids: &[String]) -> Results {
         let (st, rrd) = s.get(&format!("/api/jobs/{id}/recording.rrd"));
         assert_eq!(st, 200, "job {id}: no recording");
         assert!(rrd.starts_with(b"RRF2"), "job {id}: not an .rrd");
+        // The STL parts: listed (names and sizes), each served whole.
+        let parts = s.get_json(&format!("/api/jobs/{id}/stl"))["parts"].clone();
+        let listed = parts.as_array().unwrap();
+        assert!(!listed.is_empty(), "job {id}: no STL parts");
+        for part in listed {
+            let (st, stl) = s.get(part["url"].as_str().unwrap());
+            assert_eq!(st, 200, "{part}");
+            assert_eq!(stl.len() as u64, part["bytes"].as_u64().unwrap(), "{part}");
+        }
+        let stl: Vec<Value> = listed
+            .iter()
+            .map(|p| json!([p["file"], p["bytes"]]))
+            .collect();
         let point = j["design"]["name"].as_str().unwrap().to_string();
         out.insert(
             point,
@@ -252,6 +267,7 @@ fn results(s: &Server, data: &Path, ids: &[String]) -> Results {
                 String::from_utf8(csv).unwrap(),
                 file,
                 (deterministic(&j["summary"]), deterministic(&on_disk)),
+                Value::from(stl),
             ),
         );
     }
@@ -365,8 +381,8 @@ fn a_sweep_split_between_two_workers_survives_a_killed_one_and_matches_the_embed
         got.keys().collect::<Vec<_>>(),
         reference.keys().collect::<Vec<_>>()
     );
-    for (point, (csv, file, summary)) in &got {
-        let (ref_csv, ref_file, ref_summary) = &reference[point];
+    for (point, (csv, file, summary, stl)) in &got {
+        let (ref_csv, ref_file, ref_summary, ref_stl) = &reference[point];
         assert_eq!(
             csv, file,
             "{point}: the CSV endpoint differs from series.csv"
@@ -377,6 +393,7 @@ fn a_sweep_split_between_two_workers_survives_a_killed_one_and_matches_the_embed
         );
         assert_eq!(file, ref_file, "{point}");
         assert_eq!(summary, ref_summary, "{point}: the summary differs");
+        assert_eq!(stl, ref_stl, "{point}: the STL parts differ");
         assert_eq!(summary.0["status"], "done");
     }
     // The workers streamed each recording to the server's Rerun endpoint, which

@@ -613,6 +613,7 @@ fn the_openapi_document_lists_every_route_the_server_answers() {
         ("/api/sweeps/{id}", "get"),
         ("/api/sweeps/{id}/cancel", "post"),
         ("/api/jobs/{id}/files/{name}", "put"),
+        ("/api/jobs/{id}/files/stl/{name}", "put"),
     ];
     for (path, method) in expected {
         let op = &paths

@@ -79,6 +79,7 @@ fn jobs_router() -> OpenApiRouter<AppState> {
             // (the handler caps the size itself).
             OpenApiRouter::new()
                 .routes(routes!(upload_file))
+                .routes(routes!(upload_stl))
                 .layer(DefaultBodyLimit::disable()),
         )
 }
@@ -686,8 +687,50 @@ async fn upload_file(
     headers: HeaderMap,
     body: axum::body::Body,
 ) -> Result<StatusCode, ApiError> {
-    let job = find_job(&state, &id)?;
-    if !valid_file_name(&name) {
+    receive_file(&state, &id, &name, None, &headers, body).await
+}
+
+/// A `sealdem worker` on another host sends one STL part of a job it ran into the job's
+/// `stl/` folder, which `GET /api/jobs/{id}/stl` lists. The same rules as for the job's
+/// other files.
+#[utoipa::path(put, path = "/api/jobs/{id}/files/stl/{name}", tag = "workers",
+    params(("id" = String, Path, description = "job id"),
+           ("name" = String, Path, description = "the part's file, e.g. `sheath.stl`"),
+           ("x-sealdem-worker" = String, Header, description = "the uploading worker's name"),
+           ("x-sealdem-attempt" = u32, Header, description = "the attempt of the job it ran")),
+    request_body(content = Vec<u8>, content_type = "application/octet-stream", description = "the part as binary STL"),
+    security(("bearer" = [])),
+    responses((status = 204, description = "stored"),
+              (status = 400, body = ErrorBody), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody),
+              (status = 409, description = "the job is not running as this worker's attempt", body = ErrorBody),
+              (status = 413, body = ErrorBody)))]
+async fn upload_stl(
+    State(state): State<AppState>,
+    _auth: Authorized,
+    Path((id, name)): Path<(String, String)>,
+    headers: HeaderMap,
+    body: axum::body::Body,
+) -> Result<StatusCode, ApiError> {
+    if !name.ends_with(".stl") {
+        return Err(ApiError::BadRequest(format!(
+            "name: '{name}' is not an STL part (it must end in .stl)"
+        )));
+    }
+    receive_file(&state, &id, &name, Some("stl"), &headers, body).await
+}
+
+/// Stores an uploaded job file as `name` in the job's folder (or its `sub` folder), if the
+/// headers name the job's current claim.
+async fn receive_file(
+    state: &AppState,
+    id: &str,
+    name: &str,
+    sub: Option<&str>,
+    headers: &HeaderMap,
+    body: axum::body::Body,
+) -> Result<StatusCode, ApiError> {
+    let job = find_job(state, id)?;
+    if !valid_file_name(name) {
         return Err(ApiError::BadRequest(format!(
             "name: '{name}' is not a job file name (letters, digits, '.', '_', '-')"
         )));
@@ -710,7 +753,10 @@ async fn upload_file(
             "job '{id}' is not running as attempt {attempt} of worker '{worker}'"
         )));
     }
-    let dir = state.job_dir(&job.id);
+    let dir = match sub {
+        Some(sub) => state.job_dir(&job.id).join(sub),
+        None => state.job_dir(&job.id),
+    };
     tokio::fs::create_dir_all(&dir).await?;
     // Written under a temporary name, renamed once complete.
     let part = dir.join(format!("{name}.part"));
@@ -742,7 +788,7 @@ async fn upload_file(
         let _ = tokio::fs::remove_file(&part).await;
         return Err(e);
     }
-    tokio::fs::rename(&part, dir.join(&name)).await?;
+    tokio::fs::rename(&part, dir.join(name)).await?;
     tracing::info!(
         job = id,
         file = name,

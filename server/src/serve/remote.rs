@@ -2,9 +2,10 @@
 //! queued jobs from the database (row locks, `SKIP LOCKED`), heartbeats while one runs,
 //! writes each sample to the database as it comes (the server relays them to its WebSocket
 //! clients), streams the recording to a Rerun endpoint if told one, and when the run ends
-//! sends the job's files to the server (`PUT /api/jobs/{id}/files/{name}`) before it stores
-//! the ending. It also queues again the jobs of workers that stopped beating, so a cluster
-//! recovers even while the server is down.
+//! sends the job's files to the server (`PUT /api/jobs/{id}/files/{name}`, the STL parts to
+//! `PUT /api/jobs/{id}/files/stl/{name}`) before it stores the ending. It also queues again
+//! the jobs of workers that stopped beating, so a cluster recovers even while the server is
+//! down.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -119,27 +120,29 @@ impl Host for Remote {
         Some(heartbeat_interval(self.config.heartbeat_timeout))
     }
 
-    /// Sends every finished file of the job folder (not the `.part` of an unfinished one).
-    /// A failed send is tried again for about two minutes (the server may be restarting;
-    /// the heartbeats go on meanwhile, so the job stays this worker's).
+    /// Sends every finished file of the job folder (not the `.part` of an unfinished one),
+    /// then the STL parts of its `stl/` folder. A failed send is tried again for about two
+    /// minutes (the server may be restarting; the heartbeats go on meanwhile, so the job
+    /// stays this worker's).
     fn deliver(&self, claim: &Claim, dir: &Path) -> anyhow::Result<()> {
-        let mut files: Vec<PathBuf> = match std::fs::read_dir(dir) {
-            Ok(rd) => rd
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.is_file() && p.extension().is_none_or(|x| x != "part"))
-                .collect(),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-            Err(e) => return Err(e).context(format!("reading {}", dir.display())),
-        };
-        files.sort();
-        for path in files {
+        let mut files: Vec<(&str, PathBuf)> = finished_files(dir)?
+            .into_iter()
+            .map(|p| ("files", p))
+            .collect();
+        files.extend(
+            finished_files(&dir.join("stl"))?
+                .into_iter()
+                .filter(|p| p.extension().is_some_and(|x| x == "stl"))
+                .map(|p| ("files/stl", p)),
+        );
+        for (route, path) in files {
             let name = path
                 .file_name()
                 .and_then(|n| n.to_str())
                 .context("a job file name is not UTF-8")?;
             let mut waits = UPLOAD_RETRY_WAITS_S.iter();
             loop {
-                match self.upload(claim, name, &path) {
+                match self.upload(claim, route, name, &path) {
                     Ok(()) => break,
                     // The server refused it (4xx): trying again would not help.
                     Err(e) if e.downcast_ref::<Refused>().is_some() => return Err(e),
@@ -172,8 +175,12 @@ impl Host for Remote {
 }
 
 impl Remote {
-    fn upload(&self, claim: &Claim, name: &str, path: &Path) -> anyhow::Result<()> {
-        let url = format!("{}/api/jobs/{}/files/{name}", self.config.server, claim.id);
+    /// PUTs one file to `/api/jobs/{id}/{route}/{name}`.
+    fn upload(&self, claim: &Claim, route: &str, name: &str, path: &Path) -> anyhow::Result<()> {
+        let url = format!(
+            "{}/api/jobs/{}/{route}/{name}",
+            self.config.server, claim.id
+        );
         let mut req = self
             .agent
             .put(&url)
@@ -195,6 +202,21 @@ impl Remote {
         }
         Ok(())
     }
+}
+
+/// The finished files of a folder (not the `.part` of an unfinished one), sorted; none if
+/// the folder does not exist.
+fn finished_files(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = match std::fs::read_dir(dir) {
+        Ok(rd) => rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_file() && p.extension().is_none_or(|x| x != "part"))
+            .collect(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).context(format!("reading {}", dir.display())),
+    };
+    files.sort();
+    Ok(files)
 }
 
 /// The server answered a job file with a 4xx status.
