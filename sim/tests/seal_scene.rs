@@ -39,6 +39,15 @@ fn quick_feeds_the_gap_at_its_pressure() {
         );
     }
 
+    // The presets' step is one the stability map verified: nothing to report about it.
+    assert!(
+        !scene
+            .approximations
+            .iter()
+            .any(|a| a.starts_with("run.dt_fraction")),
+        "{:?}",
+        scene.approximations
+    );
     let dt = scene.world.settings.dt;
     let total = (d.run.duration_s / dt).ceil() as u64;
     let every = ((d.run.sample_interval_s / dt).round() as u64).max(1);

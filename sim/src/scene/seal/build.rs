@@ -265,6 +265,7 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
     };
     let dt_rayleigh = grain.rayleigh_dt(r_min);
     let dt = d.run.dt_fraction * dt_rayleigh;
+    approximations.extend(dt_note(d.run.dt_fraction));
     let skin = 0.4 * r_max;
     // Meshes cover one period plus a margin for grains that drift past a seam between
     // neighbour-list rebuilds.
@@ -823,6 +824,24 @@ fn scale_distribution(
 
 /// Largest contact overlap, as a fraction of the smaller radius, that the pressed feed may
 /// be expected to reach (the guard stops a run at 10 %).
+/// The largest time step, as a fraction of the Rayleigh step, that the stability map
+/// (docs/stability) finds accurate; above it, up to 0.5, runs stay stable but drift off
+/// with the guard silent.
+pub const VERIFIED_DT_FRACTION: f64 = 0.2;
+
+/// What `approximations` says of a time step above [`VERIFIED_DT_FRACTION`]: the guard
+/// cannot tell such a run from an accurate one, so the summary does.
+fn dt_note(dt_fraction: f64) -> Option<String> {
+    (dt_fraction > VERIFIED_DT_FRACTION).then(|| {
+        format!(
+            "run.dt_fraction: {dt_fraction} of the Rayleigh step is above \
+             {VERIFIED_DT_FRACTION}, the largest the stability map finds accurate \
+             (docs/stability: at 0.3–0.5 a settled bed's coordination is 5–15 % off while \
+             the guard stays silent; from 0.6 runs blow up and the guard stops them)"
+        )
+    })
+}
+
 const FEED_PEAK_OVERLAP: f64 = 0.07;
 /// Peak overlap of the feed ≈ FEED_PEAK_COEFF × (r_max/r_min)^{2/3} × (p/E*)^{2/3}, measured
 /// on `quick` (module documentation).
@@ -1036,4 +1055,17 @@ fn pack_feed(f: &FeedPacking) -> Result<Packed, String> {
         stiffness,
         steps,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_step_above_the_verified_fraction_is_reported() {
+        assert_eq!(dt_note(0.1), None);
+        assert_eq!(dt_note(VERIFIED_DT_FRACTION), None);
+        let note = dt_note(0.3).expect("0.3 is reported");
+        assert!(note.starts_with("run.dt_fraction: 0.3 "), "{note}");
+    }
 }
