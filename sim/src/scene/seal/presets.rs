@@ -157,13 +157,27 @@ pub fn preset(name: &str) -> Option<Design> {
                 "G5" => 0.05,
                 _ => 0.07,
             };
+            let small = if name == "G3" {
+                " Differs from the other groups: the grains that fit a 0.01 mm clearance are \
+                 5–10 µm and need a step of 0.21 µs; the rig presets' 0.4 × 0.4 mm reservoir \
+                 would hold 16 times the 27,000 of G3's 0.1 × 0.1 mm one, so G3 has the small \
+                 reservoir and runs 20 ms: compare its leakage rate, not its leaked mass, with \
+                 G4–G6."
+            } else {
+                ""
+            };
             let mut d = rig(
                 name,
-                &format!("Group {name}: smooth bit, smooth sheath, clearance {slot} mm."),
+                &format!("Group {name}: smooth bit, smooth sheath, clearance {slot} mm.{small}"),
             );
             d.bit.interface = Interface::Smooth;
             d.sheath.surface = SheathSurface::Smooth;
             d.gap.slot_mm = slot;
+            if name == "G3" {
+                d.feed.reservoir_width_mm = 0.1;
+                d.feed.reservoir_height_mm = 0.1;
+                d.run.duration_s = 0.02;
+            }
             d
         }
         "G7" | "G8" | "G9" => {
