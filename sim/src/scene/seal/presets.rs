@@ -161,7 +161,7 @@ pub fn preset(name: &str) -> Option<Design> {
                 " Differs from the other groups: the grains that fit a 0.01 mm clearance are \
                  5–10 µm and need a step of 0.21 µs; the rig presets' 0.4 × 0.4 mm reservoir \
                  would hold 16 times the 27,000 of G3's 0.1 × 0.1 mm one, so G3 has the small \
-                 reservoir and runs 20 ms: compare its leakage rate, not its leaked mass, with \
+                 reservoir and runs 10 ms: compare its leakage rate, not its leaked mass, with \
                  G4–G6."
             } else {
                 ""
@@ -176,7 +176,7 @@ pub fn preset(name: &str) -> Option<Design> {
             if name == "G3" {
                 d.feed.reservoir_width_mm = 0.1;
                 d.feed.reservoir_height_mm = 0.1;
-                d.run.duration_s = 0.02;
+                d.run.duration_s = 0.01;
             }
             d
         }
