@@ -17,6 +17,10 @@ use crate::particles::ParticleSet;
 /// Chunk of particles per task (fixed, independent of the thread count).
 pub const PARTICLE_CHUNK: usize = 512;
 
+/// Cells of the search grid allowed per entry (real or ghost): enough for cells of one
+/// cut-off in a gas of a few per cent solids, 64 bytes of cell offsets per entry at most.
+const SEARCH_CELLS_PER_ENTRY: usize = 16;
+
 /// The pair list and its per-pair contact history.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
@@ -88,6 +92,7 @@ pub struct NeighbourList {
     x_ref: Vec<Vec3>,
     t_ref: f64,
     pub builds: u64,
+    scratch: SearchScratch,
 }
 
 impl NeighbourList {
@@ -101,6 +106,7 @@ impl NeighbourList {
             x_ref: Vec::new(),
             t_ref: 0.0,
             builds: 0,
+            scratch: SearchScratch::default(),
         }
     }
 
@@ -205,7 +211,7 @@ impl NeighbourList {
             lo = Vec3::ZERO;
             hi = Vec3::ZERO;
         }
-        let grid = Grid::new(lo, hi, cutoff, keep.len() + ghosts.len());
+        let grid = Grid::new(lo, hi, cutoff, 2 * (keep.len() + ghosts.len()));
         // 4. Reorder reals by cell.
         let order: Vec<u32> = if self.reorder {
             let cells: Vec<u32> = keep
@@ -280,24 +286,53 @@ impl NeighbourList {
         // Keys are unique (one entry per pair), so an unstable sort gives the one order; it
         // is linear on the already sorted list of a rebuild that kept the particle order.
         carried.sort_unstable_by_key(|c| (c.0, c.1));
-        // 6. Entries (reals + ghosts) sorted by cell.
-        let mut entries: Vec<(u32, u32, u8)> = Vec::with_capacity(n + ghosts.len()); // (cell, real, img)
-        let mut epos: Vec<Vec3> = Vec::with_capacity(n + ghosts.len());
-        for i in 0..n {
-            entries.push((grid.cell_of(p.pos[i]), i as u32, 0));
-            epos.push(p.pos[i]);
+        // 6. Entries (reals + ghosts) sorted by the cells of the search grid. The search grid
+        // has the finest cells (no smaller than the cut-off) that memory allows, so that the
+        // 27 cells around a particle hold few candidates even in a dilute gas; the coarser
+        // grid above only sets the particle order.
+        let n_entries = n + ghosts.len();
+        let sgrid = Grid::new(lo, hi, cutoff, SEARCH_CELLS_PER_ENTRY * n_entries);
+        let scratch = &mut self.scratch;
+        scratch.cells.clear();
+        scratch
+            .cells
+            .extend(p.pos.iter().map(|&x| sgrid.cell_of(x)));
+        scratch
+            .cells
+            .extend(ghosts.iter().map(|g| sgrid.cell_of(g.2)));
+        counting_starts(&scratch.cells, sgrid.cells, &mut scratch.cell_start);
+        scratch.next.clear();
+        scratch
+            .next
+            .extend_from_slice(&scratch.cell_start[..sgrid.cells]);
+        scratch.entries.clear();
+        scratch.entries.resize(n_entries, Entry::default());
+        for (k, &c) in scratch.cells.iter().enumerate() {
+            let e = if k < n {
+                Entry {
+                    x: p.pos[k],
+                    r: p.radius[k],
+                    real: k as u32,
+                    img: 0,
+                }
+            } else {
+                let g = &ghosts[k - n];
+                let real = new_of_old[g.0 as usize];
+                Entry {
+                    x: g.2,
+                    r: p.radius[real as usize],
+                    real,
+                    img: g.1,
+                }
+            };
+            let slot = &mut scratch.next[c as usize];
+            scratch.entries[*slot as usize] = e;
+            *slot += 1;
         }
-        for g in &ghosts {
-            let real = new_of_old[g.0 as usize];
-            entries.push((grid.cell_of(g.2), real, g.1));
-            epos.push(g.2);
-        }
-        let ecells: Vec<u32> = entries.iter().map(|e| e.0).collect();
-        let (perm, cell_start) = counting_sort(&ecells, grid.cells);
-        let sorted_pos: Vec<Vec3> = perm.iter().map(|&k| epos[k as usize]).collect();
-        let sorted_idx: Vec<u32> = perm.iter().map(|&k| entries[k as usize].1).collect();
-        let sorted_img: Vec<u8> = perm.iter().map(|&k| entries[k as usize].2).collect();
-        // 7. Pair search, per particle, in fixed chunks.
+        let entries = &scratch.entries;
+        let cell_start = &scratch.cell_start;
+        // 7. Pair search, per particle, in fixed chunks. The three cells of a row along x
+        // are adjacent in the sorted entries: one range per row.
         let skin = self.skin;
         let pos = &p.pos;
         let rad = &p.radius;
@@ -309,31 +344,34 @@ impl NeighbourList {
                 local.clear();
                 let xi = pos[i];
                 let ri = rad[i];
-                let (cx, cy, cz) = grid.coords(xi);
-                for z in cz.saturating_sub(1)..=(cz + 1).min(grid.dims[2] - 1) {
-                    for y in cy.saturating_sub(1)..=(cy + 1).min(grid.dims[1] - 1) {
-                        for x in cx.saturating_sub(1)..=(cx + 1).min(grid.dims[0] - 1) {
-                            let c = grid.linear(x, y, z);
-                            for e in cell_start[c] as usize..cell_start[c + 1] as usize {
-                                let j = sorted_idx[e];
-                                if j as usize <= i && !(j as usize == i && sorted_img[e] != 0) {
-                                    continue;
-                                }
-                                let cut = ri + rad[j as usize] + skin;
-                                if (sorted_pos[e] - xi).length_squared() < cut * cut {
-                                    local.push((j, sorted_img[e]));
-                                }
+                let (cx, cy, cz) = sgrid.coords(xi);
+                let x0 = cx.saturating_sub(1);
+                let x1 = (cx + 1).min(sgrid.dims[0] - 1);
+                for z in cz.saturating_sub(1)..=(cz + 1).min(sgrid.dims[2] - 1) {
+                    for y in cy.saturating_sub(1)..=(cy + 1).min(sgrid.dims[1] - 1) {
+                        let (c0, c1) = (sgrid.linear(x0, y, z), sgrid.linear(x1, y, z) + 1);
+                        let row = &entries[cell_start[c0] as usize..cell_start[c1] as usize];
+                        for e in row {
+                            let j = e.real;
+                            if j as usize <= i && !(j as usize == i && e.img != 0) {
+                                continue;
+                            }
+                            let cut = ri + e.r + skin;
+                            if (e.x - xi).length_squared() < cut * cut {
+                                local.push((j, e.img));
                             }
                         }
                     }
                 }
-                local.sort_unstable();
-                for w in local.windows(2) {
-                    if w[0].0 == w[1].0 {
-                        return Err(NeighbourError::DuplicateImage {
-                            id: ids[i],
-                            other: ids[w[0].0 as usize],
-                        });
+                if local.len() > 1 {
+                    local.sort_unstable();
+                    for w in local.windows(2) {
+                        if w[0].0 == w[1].0 {
+                            return Err(NeighbourError::DuplicateImage {
+                                id: ids[i],
+                                other: ids[w[0].0 as usize],
+                            });
+                        }
                     }
                 }
                 for &(j, img) in &local {
@@ -515,6 +553,38 @@ fn counting_sort(keys: &[u32], n_keys: usize) -> (Vec<u32>, Vec<u32>) {
     (perm, start)
 }
 
+/// The start of each key's run in the stable sort of `keys` (each below `n_keys`), into
+/// `start` (len `n_keys + 1`).
+fn counting_starts(keys: &[u32], n_keys: usize, start: &mut Vec<u32>) {
+    start.clear();
+    start.resize(n_keys + 1, 0);
+    for &c in keys {
+        start[c as usize + 1] += 1;
+    }
+    for c in 0..n_keys {
+        start[c + 1] += start[c];
+    }
+}
+
+/// One real particle or ghost image in the search grid.
+#[derive(Clone, Copy, Debug, Default)]
+struct Entry {
+    x: Vec3,
+    r: f64,
+    /// Index of the real particle (new order).
+    real: u32,
+    img: u8,
+}
+
+/// Buffers of the pair search, kept from one rebuild to the next.
+#[derive(Clone, Debug, Default)]
+struct SearchScratch {
+    cells: Vec<u32>,
+    cell_start: Vec<u32>,
+    next: Vec<u32>,
+    entries: Vec<Entry>,
+}
+
 /// A dense uniform grid over a box.
 #[derive(Clone, Copy, Debug)]
 struct Grid {
@@ -525,13 +595,15 @@ struct Grid {
 }
 
 impl Grid {
-    fn new(lo: Vec3, hi: Vec3, cutoff: f64, entries: usize) -> Self {
+    /// The grid of the smallest cells no smaller than `cutoff` with at most `max_cells`
+    /// cells (64 at least).
+    fn new(lo: Vec3, hi: Vec3, cutoff: f64, max_cells: usize) -> Self {
         let ext = (hi - lo).max(Vec3::splat(0.0));
         // A non-finite extent (a non-finite coordinate reached the list) would make the
         // sizing loop below spin forever: fall back to one cell, which is slow but correct.
         let ext = if ext.is_finite() { ext } else { Vec3::ZERO };
         let mut h = cutoff.max(1e-300);
-        let max_cells = (2 * entries).max(64) as f64;
+        let max_cells = max_cells.max(64) as f64;
         loop {
             let d = (ext / h).floor() + Vec3::ONE;
             if d.x * d.y * d.z <= max_cells {
