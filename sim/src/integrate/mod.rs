@@ -26,25 +26,38 @@ pub fn kick_drift(p: &mut ParticleSet, dt: f64, gravity: Vec3) -> (f64, usize, O
     let (force, torque, radius, inv_mass, inv_inertia) =
         (&*force, &*torque, &*radius, &*inv_mass, &*inv_inertia);
     let res = par::map_chunks3(pos, vel, omega, 2048, |start, x, v, w| {
+        let end = start + x.len();
+        let (f, t, r, im, ii) = (
+            &force[start..end],
+            &torque[start..end],
+            &radius[start..end],
+            &inv_mass[start..end],
+            &inv_inertia[start..end],
+        );
         let mut worst = 0.0f64;
         let mut worst_i = 0usize;
         let mut bad = None;
         for k in 0..x.len() {
-            let i = start + k;
-            v[k] += (force[i] * inv_mass[i] + gravity) * half;
-            w[k] += torque[i] * (inv_inertia[i] * half);
+            v[k] += (f[k] * im[k] + gravity) * half;
+            w[k] += t[k] * (ii[k] * half);
             let dx = v[k] * dt;
             x[k] += dx;
             // Squared move over squared radius: no square root per particle (the worst
-            // one's is taken once, below).
-            let r = radius[i];
-            let m = dx.length_squared() / (r * r);
-            if m > worst {
-                worst = m;
-                worst_i = i;
+            // one's is taken once, below), and no division unless the move may be the
+            // worst so far (the bound is loose by far more than the rounding of either side).
+            let d2 = dx.length_squared();
+            let r2 = r[k] * r[k];
+            if d2 >= worst * r2 * (1.0 - 1e-9) {
+                let m = d2 / r2;
+                if m > worst {
+                    worst = m;
+                    worst_i = start + k;
+                }
             }
-            if bad.is_none() && !(x[k].is_finite() && v[k].is_finite() && w[k].is_finite()) {
-                bad = Some(i);
+            // Non-short-circuit: one branch per particle for the nine components.
+            let finite = x[k].is_finite() & v[k].is_finite() & w[k].is_finite();
+            if !finite && bad.is_none() {
+                bad = Some(start + k);
             }
         }
         (worst.sqrt(), worst_i, bad)
@@ -73,13 +86,20 @@ pub fn kick(p: &mut ParticleSet, dt: f64, gravity: Vec3) -> Option<usize> {
     } = p;
     let (force, torque, inv_mass, inv_inertia) = (&*force, &*torque, &*inv_mass, &*inv_inertia);
     par::map_chunks2(vel, omega, 2048, |start, v, w| {
+        let end = start + v.len();
+        let (f, t, im, ii) = (
+            &force[start..end],
+            &torque[start..end],
+            &inv_mass[start..end],
+            &inv_inertia[start..end],
+        );
         let mut bad = None;
         for k in 0..v.len() {
-            let i = start + k;
-            v[k] += (force[i] * inv_mass[i] + gravity) * half;
-            w[k] += torque[i] * (inv_inertia[i] * half);
-            if bad.is_none() && !(v[k].is_finite() && w[k].is_finite()) {
-                bad = Some(i);
+            v[k] += (f[k] * im[k] + gravity) * half;
+            w[k] += t[k] * (ii[k] * half);
+            let finite = v[k].is_finite() & w[k].is_finite();
+            if !finite && bad.is_none() {
+                bad = Some(start + k);
             }
         }
         bad
