@@ -110,6 +110,18 @@ where
     }
 }
 
+/// `src` gathered by `idx` (`out[k] = src[idx[k]]`), in fixed chunks.
+pub fn gather<T: Copy + Default + Send + Sync>(src: &[T], idx: &[u32]) -> Vec<T> {
+    let mut out = vec![T::default(); idx.len()];
+    map_chunks1(&mut out, 4096, |start, o| {
+        let idx = &idx[start..start + o.len()];
+        for (v, &i) in o.iter_mut().zip(idx) {
+            *v = src[i as usize];
+        }
+    });
+    out
+}
+
 /// Number of threads the current pool would use (1 without the `parallel` feature).
 pub fn threads() -> usize {
     #[cfg(feature = "parallel")]

@@ -17,6 +17,9 @@ use crate::particles::ParticleSet;
 /// Chunk of particles per task (fixed, independent of the thread count).
 pub const PARTICLE_CHUNK: usize = 512;
 
+/// Particles per task of the wrap, the ghost images and the search cells.
+const WRAP_CHUNK: usize = 4096;
+
 /// Cells of the search grid allowed per entry (real or ghost): enough for cells of one
 /// cut-off in a gas of a few per cent solids, 64 bytes of cell offsets per entry at most.
 const SEARCH_CELLS_PER_ENTRY: usize = 16;
@@ -161,9 +164,17 @@ impl NeighbourList {
                 }
             }
         }
-        // 1. Wrap into the primary cell.
-        let mut turn = vec![0i8; n_old];
-        if !per.is_none() {
+        // 1. Wrap into the primary cell. Without a sector a wrap moves a position and
+        // nothing else, which the chunks do in parallel.
+        let mut turn = Vec::new();
+        if per.sector.is_none() && !per.is_none() {
+            par::map_chunks1(&mut p.pos, WRAP_CHUNK, |_, xs| {
+                for x in xs {
+                    *x = per.wrap(*x).0;
+                }
+            });
+        } else if !per.is_none() {
+            turn = vec![0i8; n_old];
             for i in 0..n_old {
                 let (x, _, k) = per.wrap(p.pos[i]);
                 p.pos[i] = x;
@@ -184,15 +195,22 @@ impl NeighbourList {
             }
         }
         // 2. Ghost images near periodic faces and seams (by old index).
-        let mut ghosts: Vec<(u32, u8, Vec3)> = Vec::new();
-        if !per.is_none() {
-            for i in 0..n_old {
-                if remove.get(i).copied().unwrap_or(false) {
-                    continue;
+        let ghosts: Vec<(u32, u8, Vec3)> = if per.is_none() {
+            Vec::new()
+        } else {
+            let pos = &p.pos;
+            let this = &*self;
+            par::map_ranges(n_old, WRAP_CHUNK, |_, range| {
+                let mut out = Vec::new();
+                for i in range {
+                    if !remove.get(i).copied().unwrap_or(false) {
+                        this.ghosts_of(i as u32, pos[i], per, cutoff, &mut out);
+                    }
                 }
-                self.ghosts_of(i as u32, p.pos[i], per, cutoff, &mut ghosts);
-            }
-        }
+                out
+            })
+            .concat()
+        };
         // 3. Grid over reals and ghosts.
         let keep: Vec<u32> = (0..n_old as u32)
             .filter(|&i| !remove.get(i as usize).copied().unwrap_or(false))
@@ -294,20 +312,34 @@ impl NeighbourList {
         let sgrid = Grid::new(lo, hi, cutoff, SEARCH_CELLS_PER_ENTRY * n_entries);
         let scratch = &mut self.scratch;
         scratch.cells.clear();
-        scratch
-            .cells
-            .extend(p.pos.iter().map(|&x| sgrid.cell_of(x)));
-        scratch
-            .cells
-            .extend(ghosts.iter().map(|g| sgrid.cell_of(g.2)));
-        counting_starts(&scratch.cells, sgrid.cells, &mut scratch.cell_start);
-        scratch.next.clear();
-        scratch
-            .next
-            .extend_from_slice(&scratch.cell_start[..sgrid.cells]);
+        scratch.cells.resize(n_entries, 0);
+        {
+            let (pos, ghosts) = (&p.pos, &ghosts);
+            par::map_chunks1(&mut scratch.cells, WRAP_CHUNK, |start, cells| {
+                for (k, c) in cells.iter_mut().enumerate() {
+                    let e = start + k;
+                    *c = sgrid.cell_of(if e < n { pos[e] } else { ghosts[e - n].2 });
+                }
+            });
+        }
+        // Counting sort: the ends of the cells' runs, then the entries placed from the
+        // back, which leaves `cell_start` at the starts (the order within a cell does not
+        // matter: each particle sorts its candidates).
+        let cell_start = &mut scratch.cell_start;
+        cell_start.clear();
+        cell_start.resize(sgrid.cells + 1, 0);
+        for &c in &scratch.cells {
+            cell_start[c as usize] += 1;
+        }
+        let mut acc = 0;
+        for s in cell_start.iter_mut() {
+            acc += *s;
+            *s = acc;
+        }
         scratch.entries.clear();
         scratch.entries.resize(n_entries, Entry::default());
-        for (k, &c) in scratch.cells.iter().enumerate() {
+        for k in (0..n_entries).rev() {
+            let c = scratch.cells[k] as usize;
             let e = if k < n {
                 Entry {
                     x: p.pos[k],
@@ -325,9 +357,8 @@ impl NeighbourList {
                     img: g.1,
                 }
             };
-            let slot = &mut scratch.next[c as usize];
-            scratch.entries[*slot as usize] = e;
-            *slot += 1;
+            cell_start[c] -= 1;
+            scratch.entries[cell_start[c] as usize] = e;
         }
         let entries = &scratch.entries;
         let cell_start = &scratch.cell_start;
@@ -553,19 +584,6 @@ fn counting_sort(keys: &[u32], n_keys: usize) -> (Vec<u32>, Vec<u32>) {
     (perm, start)
 }
 
-/// The start of each key's run in the stable sort of `keys` (each below `n_keys`), into
-/// `start` (len `n_keys + 1`).
-fn counting_starts(keys: &[u32], n_keys: usize, start: &mut Vec<u32>) {
-    start.clear();
-    start.resize(n_keys + 1, 0);
-    for &c in keys {
-        start[c as usize + 1] += 1;
-    }
-    for c in 0..n_keys {
-        start[c + 1] += start[c];
-    }
-}
-
 /// One real particle or ghost image in the search grid.
 #[derive(Clone, Copy, Debug, Default)]
 struct Entry {
@@ -581,7 +599,6 @@ struct Entry {
 struct SearchScratch {
     cells: Vec<u32>,
     cell_start: Vec<u32>,
-    next: Vec<u32>,
     entries: Vec<Entry>,
 }
 
@@ -620,7 +637,9 @@ impl Grid {
     }
     #[inline(always)]
     fn coords(&self, x: Vec3) -> (usize, usize, usize) {
-        let c = ((x - self.lo) * self.inv_h).floor();
+        // No `floor`: the conversion truncates, which is the floor for c ≥ 0, and the
+        // clamp at 0 has already mapped anything below 0 (and NaN) to cell 0.
+        let c = (x - self.lo) * self.inv_h;
         (
             (c.x.max(0.0) as usize).min(self.dims[0] - 1),
             (c.y.max(0.0) as usize).min(self.dims[1] - 1),

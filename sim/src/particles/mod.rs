@@ -84,9 +84,8 @@ impl ParticleSet {
 
     /// Reorders (and drops) particles: `order[new] = old`.
     pub fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            let out: Vec<T> = order.iter().map(|&o| v[o as usize]).collect();
-            *v = out;
+        fn apply<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
+            *v = crate::par::gather(v, order);
         }
         apply(&mut self.pos, order);
         apply(&mut self.vel, order);
