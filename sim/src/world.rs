@@ -832,6 +832,15 @@ impl World {
                             t += rot_t * out[pk].torque_b;
                         }
                     }
+                    if nw == 0 {
+                        // No walls (a periodic gas): the pairs' sums are the whole force.
+                        if !ws[k].is_empty() {
+                            ws[k].clear();
+                        }
+                        f_out[k] = f;
+                        t_out[k] = t;
+                        continue;
+                    }
                     // Wall contacts.
                     hits.clear();
                     let xi = pos[i];
