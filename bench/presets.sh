@@ -13,16 +13,19 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/sealdem-target}"
-cargo build --release --locked -p sealdem >&2
-# A copy, so that a rebuild during the hour does not change the binary under the runs.
-bin="$(mktemp -d)/sealdem"
-cp "$CARGO_TARGET_DIR/release/sealdem" "$bin"
 threads="${THREADS:-1}"
 report_only=0
 if [ "${1:-}" = "--report" ]; then
     report_only=1
     shift
 fi
+if [ "$report_only" = 0 ]; then
+    cargo build --release --locked -p sealdem >&2
+fi
+# A copy, so that a rebuild during the hour does not change the binary under the runs.
+bin="$(mktemp -d)/sealdem"
+cp "$CARGO_TARGET_DIR/release/sealdem" "$bin"
+
 if [ "$#" -eq 0 ]; then
     set -- $("$bin" presets | python3 -c 'import json, sys; print(" ".join(json.load(sys.stdin)))')
 fi
