@@ -112,14 +112,20 @@ where
 
 /// `src` gathered by `idx` (`out[k] = src[idx[k]]`), in fixed chunks.
 pub fn gather<T: Copy + Default + Send + Sync>(src: &[T], idx: &[u32]) -> Vec<T> {
-    let mut out = vec![T::default(); idx.len()];
-    map_chunks1(&mut out, 4096, |start, o| {
+    let mut out = Vec::new();
+    gather_into(src, idx, &mut out);
+    out
+}
+
+/// [`gather`] into `out` (resized to `idx.len()`, its capacity reused).
+pub fn gather_into<T: Copy + Default + Send + Sync>(src: &[T], idx: &[u32], out: &mut Vec<T>) {
+    out.resize(idx.len(), T::default());
+    map_chunks1(out, 4096, |start, o| {
         let idx = &idx[start..start + o.len()];
         for (v, &i) in o.iter_mut().zip(idx) {
             *v = src[i as usize];
         }
     });
-    out
 }
 
 /// Number of threads the current pool would use (1 without the `parallel` feature).

@@ -173,6 +173,40 @@ pub struct World {
     failure: Option<StabilityFailure>,
 }
 
+/// The sum of particle `i`'s pair results: its pairs as `a` in list order, then its pairs
+/// as `b` (the reaction, turned back from b's image) in `b_pairs` order.
+///
+/// Kept out of line so that the two sums stay in registers: inlined into the wall loop
+/// they were spilled to the stack, and each addition waited on a store and a reload.
+#[inline(never)]
+fn gather_pair_results(
+    pairs: &crate::neighbour::PairList,
+    out: &[PairResult],
+    images: &[crate::boundary::Image],
+    i: usize,
+) -> (Vec3, Vec3) {
+    let mut f = Vec3::ZERO;
+    let mut t = Vec3::ZERO;
+    for r in &out[pairs.a_start[i] as usize..pairs.a_start[i + 1] as usize] {
+        f += r.force;
+        t += r.torque_a;
+    }
+    for &pk in &pairs.b_pairs[pairs.b_start[i] as usize..pairs.b_start[i + 1] as usize] {
+        let pk = pk as usize;
+        let r = &out[pk];
+        let img = pairs.img[pk];
+        if img == 0 {
+            f -= r.force;
+            t += r.torque_b;
+        } else {
+            let rot_t = images[img as usize].rot.transpose();
+            f -= rot_t * r.force;
+            t += rot_t * r.torque_b;
+        }
+    }
+    (f, t)
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 struct PairResult {
     force: Vec3,
@@ -812,26 +846,7 @@ impl World {
                 let mut cand: Vec<u32> = Vec::new();
                 for k in 0..f_out.len() {
                     let i = start + k;
-                    let mut f = Vec3::ZERO;
-                    let mut t = Vec3::ZERO;
-                    for pk in pairs.a_start[i] as usize..pairs.a_start[i + 1] as usize {
-                        f += out[pk].force;
-                        t += out[pk].torque_a;
-                    }
-                    for &pk in
-                        &pairs.b_pairs[pairs.b_start[i] as usize..pairs.b_start[i + 1] as usize]
-                    {
-                        let pk = pk as usize;
-                        let img = pairs.img[pk];
-                        if img == 0 {
-                            f -= out[pk].force;
-                            t += out[pk].torque_b;
-                        } else {
-                            let rot_t = images[img as usize].rot.transpose();
-                            f -= rot_t * out[pk].force;
-                            t += rot_t * out[pk].torque_b;
-                        }
-                    }
+                    let (mut f, mut t) = gather_pair_results(pairs, out, images, i);
                     if nw == 0 {
                         // No walls (a periodic gas): the pairs' sums are the whole force.
                         if !ws[k].is_empty() {

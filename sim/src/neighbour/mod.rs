@@ -251,7 +251,7 @@ impl NeighbourList {
         let identity =
             order.len() == n_old && order.iter().enumerate().all(|(k, &o)| k as u32 == o);
         if !identity {
-            p.permute(&order);
+            p.permute_with(&order, &mut self.scratch.permute);
             let ws: Vec<WallContactList> = order
                 .iter()
                 .map(|&o| std::mem::take(&mut wall_state[o as usize]))
@@ -597,6 +597,7 @@ struct Entry {
 /// Buffers of the pair search, kept from one rebuild to the next.
 #[derive(Clone, Debug, Default)]
 struct SearchScratch {
+    permute: crate::particles::PermuteScratch,
     cells: Vec<u32>,
     cell_start: Vec<u32>,
     entries: Vec<Entry>,

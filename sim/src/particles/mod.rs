@@ -26,6 +26,16 @@ pub struct ParticleSet {
     next_id: u32,
 }
 
+/// Spare arrays for [`ParticleSet::permute_with`], one per element type (38 bytes per
+/// particle when filled).
+#[derive(Clone, Debug, Default)]
+pub struct PermuteScratch {
+    vec3: Vec<Vec3>,
+    f64: Vec<f64>,
+    u16: Vec<u16>,
+    u32: Vec<u32>,
+}
+
 /// One particle, for building and for reading back.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Particle {
@@ -84,20 +94,33 @@ impl ParticleSet {
 
     /// Reorders (and drops) particles: `order[new] = old`.
     pub fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
-            *v = crate::par::gather(v, order);
+        self.permute_with(order, &mut PermuteScratch::default());
+    }
+
+    /// [`permute`](Self::permute) through spare buffers kept by the caller: each array is
+    /// gathered into a spare and swapped with it, so that a reorder of an unchanged count
+    /// allocates nothing (a fresh array per field cost page faults that two threads made
+    /// slower, not faster).
+    pub fn permute_with(&mut self, order: &[u32], s: &mut PermuteScratch) {
+        fn apply<T: Copy + Default + Send + Sync>(
+            v: &mut Vec<T>,
+            order: &[u32],
+            spare: &mut Vec<T>,
+        ) {
+            crate::par::gather_into(v, order, spare);
+            std::mem::swap(v, spare);
         }
-        apply(&mut self.pos, order);
-        apply(&mut self.vel, order);
-        apply(&mut self.omega, order);
-        apply(&mut self.force, order);
-        apply(&mut self.torque, order);
-        apply(&mut self.radius, order);
-        apply(&mut self.mass, order);
-        apply(&mut self.inv_mass, order);
-        apply(&mut self.inv_inertia, order);
-        apply(&mut self.species, order);
-        apply(&mut self.id, order);
+        apply(&mut self.pos, order, &mut s.vec3);
+        apply(&mut self.vel, order, &mut s.vec3);
+        apply(&mut self.omega, order, &mut s.vec3);
+        apply(&mut self.force, order, &mut s.vec3);
+        apply(&mut self.torque, order, &mut s.vec3);
+        apply(&mut self.radius, order, &mut s.f64);
+        apply(&mut self.mass, order, &mut s.f64);
+        apply(&mut self.inv_mass, order, &mut s.f64);
+        apply(&mut self.inv_inertia, order, &mut s.f64);
+        apply(&mut self.species, order, &mut s.u16);
+        apply(&mut self.id, order, &mut s.u32);
     }
 
     /// Index of the particle with stable id `id`, by linear search (use [`IdIndex`] in loops).
