@@ -846,7 +846,14 @@ impl World {
                 let mut cand: Vec<u32> = Vec::new();
                 for k in 0..f_out.len() {
                     let i = start + k;
-                    let (mut f, mut t) = gather_pair_results(pairs, out, images, i);
+                    let (mut f, mut t) = if pairs.a_start[i] == pairs.a_start[i + 1]
+                        && pairs.b_start[i] == pairs.b_start[i + 1]
+                    {
+                        // No pairs (most grains of a dilute gas): no call.
+                        (Vec3::ZERO, Vec3::ZERO)
+                    } else {
+                        gather_pair_results(pairs, out, images, i)
+                    };
                     if nw == 0 {
                         // No walls (a periodic gas): the pairs' sums are the whole force.
                         if !ws[k].is_empty() {
