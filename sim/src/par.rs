@@ -110,14 +110,8 @@ where
     }
 }
 
-/// `src` gathered by `idx` (`out[k] = src[idx[k]]`), in fixed chunks.
-pub fn gather<T: Copy + Default + Send + Sync>(src: &[T], idx: &[u32]) -> Vec<T> {
-    let mut out = Vec::new();
-    gather_into(src, idx, &mut out);
-    out
-}
-
-/// [`gather`] into `out` (resized to `idx.len()`, its capacity reused).
+/// `src` gathered by `idx` into `out` (`out[k] = src[idx[k]]`, resized to `idx.len()`, its
+/// capacity reused), in fixed chunks.
 pub fn gather_into<T: Copy + Default + Send + Sync>(src: &[T], idx: &[u32], out: &mut Vec<T>) {
     out.resize(idx.len(), T::default());
     map_chunks1(out, 4096, |start, o| {
