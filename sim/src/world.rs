@@ -438,6 +438,11 @@ impl World {
         }
     }
 
+    /// True when particle `i` is flagged by [`World::remove`] and goes at the next step.
+    pub fn is_pending_removal(&self, i: usize) -> bool {
+        self.pending_removal.get(i).copied().unwrap_or(false)
+    }
+
     /// Gravity split into the part with a potential (along non-periodic axes) and the part
     /// along periodic axes, whose work the energy account counts as a source instead.
     fn gravity_split(&self) -> (Vec3, Vec3) {

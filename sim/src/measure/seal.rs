@@ -294,6 +294,11 @@ impl SealObserver {
         let mut svt = 0.0;
         let (mut in_seal, mut seal_vz, mut seal_vt) = (0u64, 0.0, 0.0);
         for i in 0..p.len() {
+            // Grains leaked or discharged in the last step are already counted as such;
+            // they leave the particle set at the next step.
+            if w.is_pending_removal(i) {
+                continue;
+            }
             let x = p.pos[i] - Vec3::new(0.0, 0.0, dz);
             if x.z > 0.0 {
                 in_gap += 1;

@@ -671,6 +671,17 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
     for v in ps.vel.iter_mut() {
         *v = v0;
     }
+    if d.feed.prefill_gap_mm > 0.0 {
+        let n = prefill_gap(
+            d, &dist, &sector, rb, rib_r, groove_r, z_spiral, v0, &mut ps,
+        )?;
+        approximations.push(format!(
+            "feed.prefill_gap_mm: the gap starts with {n} grains (per sector) in its lowest \
+             {} mm, placed at random at solid fraction {}: a state the feed would reach only \
+             after a long run",
+            d.feed.prefill_gap_mm, d.feed.fill_fraction
+        ));
+    }
     let z_piston = packed.z_piston;
     // The piston under the reservoir.
     let piston_wall = walls.len();
@@ -785,6 +796,107 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
 }
 
 /// The same distribution with every radius multiplied by `f` (µm → m).
+/// Fills the lowest `feed.prefill_gap_mm` of the sealed section's gap (between the sheath's
+/// surface there, the groove floor or the smooth wall, and the bore) at random with the
+/// design's grains at `feed.fill_fraction`, keeps those wholly inside the sector and clear
+/// of the ribs, and adds them to `ps` with velocity `v0`; returns how many were added.
+///
+/// A grain is clear of a rib when its centre is further, along z, from the rib's band than
+/// its radius divided by the cosine of the flank's slope at the grain's radius (the flanks
+/// are radial walls along the helical rib edges, `parts::HelicalRibs`).
+#[allow(clippy::too_many_arguments)]
+fn prefill_gap(
+    d: &Design,
+    dist: &crate::particles::distribution::SizeDistribution,
+    sector: &Sector,
+    rb: f64,
+    rib_r: f64,
+    groove_r: f64,
+    z_spiral: f64,
+    v0: Vec3,
+    ps: &mut ParticleSet,
+) -> Result<usize, Vec<FieldError>> {
+    let mm = 1e-3;
+    let path = "feed.prefill_gap_mm";
+    let omega = d.bit.speed_rpm * std::f64::consts::TAU / 60.0;
+    let (inner, ribs) = match &d.sheath.surface {
+        SheathSurface::Spiral {
+            helix_angle_deg,
+            starts,
+            rib_width_mm,
+            ..
+        } => (
+            groove_r,
+            Some(parts::HelicalRibs {
+                groove_radius: groove_r,
+                rib_radius: rib_r,
+                helix_angle: helix_angle_deg.to_radians(),
+                starts: *starts,
+                rib_width: rib_width_mm * mm,
+                z0: z_spiral,
+                z1: z_spiral + d.gap.seal_length_mm * mm,
+                // As the sheath's ribs are built (`build`).
+                handedness: if omega >= 0.0 { -1.0 } else { 1.0 },
+            }),
+        ),
+        SheathSurface::Smooth => (rib_r, None),
+    };
+    let spec = FillSpec {
+        region: Region::Annulus {
+            base: [0.0, 0.0, z_spiral],
+            axis: [0.0, 0.0, 1.0],
+            inner_radius: inner,
+            outer_radius: rb,
+            length: d.feed.prefill_gap_mm * mm,
+        },
+        distribution: dist.clone(),
+        count: None,
+        solid_fraction: Some(d.feed.fill_fraction),
+        // Not the reservoir's seed: its own draws.
+        seed: d.run.seed ^ 0x9e37_79b9_7f4a_7c15,
+        max_attempts_per_particle: 1000,
+        material: "regolith".into(),
+        velocity: [0.0; 3],
+    };
+    let placed = fill(&spec, &[]).map_err(|e| err(path, e.to_string()))?;
+    let alpha = std::f64::consts::TAU / sector.count as f64;
+    let mut added = 0;
+    for (c, r) in placed {
+        let (phi, rho) = sector.polar(c);
+        let m = r / rho;
+        if !(phi > m && phi < alpha - m) {
+            continue;
+        }
+        if let Some(h) = &ribs {
+            let theta = c.y.atan2(c.x);
+            let zc = h.rib_centre_z(theta, c.z);
+            // dz per unit of arc length along a rib edge at radius rho.
+            let slope = h.rib_radius * h.helix_angle.tan() / rho;
+            if (c.z - zc).abs() - 0.5 * h.rib_width < r * (1.0 + slope * slope).sqrt() {
+                continue;
+            }
+        }
+        ps.push(
+            Particle {
+                pos: c,
+                vel: v0,
+                omega: Vec3::ZERO,
+                radius: r,
+                species: 0,
+            },
+            d.regolith.density_kg_m3,
+        );
+        added += 1;
+    }
+    if added == 0 {
+        return Err(err(
+            path,
+            "no grain fits the band between the ribs: make it taller".into(),
+        ));
+    }
+    Ok(added)
+}
+
 fn scale_distribution(
     d: &crate::particles::distribution::SizeDistribution,
     f: f64,

@@ -249,6 +249,12 @@ pub struct Feed {
     pub reservoir_height_mm: f64,
     /// Solid fraction of the initial random fill of the reservoir (≤ 0.27).
     pub fill_fraction: f64,
+    /// Height of a band of the sealed section's gap, from its bottom, filled at random
+    /// with the design's grains (at `fill_fraction`) at the start, in the grooves between
+    /// the ribs (or the smooth gap): the state the feed reaches only after a long run, to
+    /// study how the gap moves grains it already holds. 0 (the default): the gap starts
+    /// empty.
+    pub prefill_gap_mm: f64,
 }
 
 /// Run settings.
@@ -366,6 +372,7 @@ impl Default for Feed {
             reservoir_width_mm: 0.6,
             reservoir_height_mm: 0.6,
             fill_fraction: 0.25,
+            prefill_gap_mm: 0.0,
         }
     }
 }
@@ -654,6 +661,19 @@ impl Design {
             true,
         );
         c.range("feed.fill_fraction", f.fill_fraction, 0.0, 0.27, true);
+        c.range(
+            "feed.prefill_gap_mm",
+            f.prefill_gap_mm,
+            0.0,
+            self.gap.seal_length_mm,
+            false,
+        );
+        if f.prefill_gap_mm > 0.0 && is_ring {
+            c.push(
+                "feed.prefill_gap_mm",
+                "a contact ring closes the gap: there is no gap to prefill".into(),
+            );
+        }
         c.range("gravity_m_s2", self.gravity_m_s2, 0.0, 100.0, false);
         let s = &self.run;
         c.range("run.duration_s", s.duration_s, 0.0, 1.0e3, true);
@@ -688,6 +708,27 @@ impl Design {
                     * f.reservoir_width_mm
                     * f.reservoir_height_mm;
                 let grains = f.fill_fraction * ring / (std::f64::consts::PI / 6.0 * d_mm.powi(3));
+                // The prefilled band of the gap, likewise (at most the groove depth plus
+                // the clearance wide).
+                let depth = match &self.sheath.surface {
+                    SheathSurface::Spiral {
+                        groove_depth_mm, ..
+                    } => *groove_depth_mm,
+                    SheathSurface::Smooth => 0.0,
+                };
+                let band =
+                    std::f64::consts::TAU * rb * (depth + self.gap.slot_mm) * f.prefill_gap_mm;
+                let band_grains =
+                    f.fill_fraction * band / (std::f64::consts::PI / 6.0 * d_mm.powi(3));
+                if band_grains > MAX_FEED_GRAINS {
+                    c.push(
+                        "feed.prefill_gap_mm",
+                        format!(
+                            "the prefilled band would hold about {band_grains:.1e} grains around the \
+                             annulus (at most {MAX_FEED_GRAINS:.0e}): make it lower or the grains larger"
+                        ),
+                    );
+                }
                 if grains > MAX_FEED_GRAINS {
                     c.push(
                         "feed.reservoir_width_mm",
