@@ -210,7 +210,10 @@ pub fn preset(name: &str) -> Option<Design> {
                         " The keyway count shares no factor with the 6 rib starts, so no sector is exactly periodic: \
                          the run uses a 60° sector with the nearest multiple of 6 keyways (reported in the summary)."
                     } else {
-                        ""
+                        " Known limit: at these defaults the run stops at its overlap guard about 60 ms in \
+                         (two grains at the bit bore, 1.75 mm up the sealed section, squeezed together past 10 % \
+                         of a radius: rigid spheres cannot give way as crushed grains would; BENCHMARKS.md), so \
+                         compare its first 50 ms (run.duration_s 0.05) with G11 and G12."
                     }
                 ),
             );
