@@ -457,24 +457,9 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
                     true,
                 ));
             }
-            SheathSurface::Spiral {
-                helix_angle_deg,
-                starts,
-                rib_width_mm,
-                ..
-            } => {
-                let spec = parts::HelicalRibs {
-                    groove_radius: groove_r,
-                    rib_radius: rib_r,
-                    helix_angle: helix_angle_deg.to_radians(),
-                    starts: *starts,
-                    rib_width: rib_width_mm * mm,
-                    z0: z_spiral,
-                    z1: z_hi,
-                    // The bit drags grains towards +θ when it turns positively: grooves
-                    // descend along +θ so the drag carries grains down and out.
-                    handedness: if omega >= 0.0 { -1.0 } else { 1.0 },
-                };
+            SheathSurface::Spiral { .. } => {
+                let spec = rib_spec(d, groove_r, rib_r, z_spiral, z_hi, omega)
+                    .expect("a spiral sheath has ribs");
                 sheath_tris.extend(
                     parts::helical_ribs(&spec, t0, t1, seg)
                         .map_err(|e| err("sheath.surface", e))?,
@@ -672,8 +657,18 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
         *v = v0;
     }
     if d.feed.prefill_gap_mm > 0.0 {
+        let ribs = rib_spec(d, groove_r, rib_r, z_spiral, z_hi, omega);
         let n = prefill_gap(
-            d, &dist, &sector, rb, rib_r, groove_r, z_spiral, v0, &mut ps,
+            d,
+            &dist,
+            &sector,
+            rb,
+            rib_r,
+            groove_r,
+            z_spiral,
+            ribs.as_ref(),
+            v0,
+            &mut ps,
         )?;
         approximations.push(format!(
             "feed.prefill_gap_mm: the gap starts with {n} grains (per sector) in its lowest \
@@ -796,6 +791,38 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
 }
 
 /// The same distribution with every radius multiplied by `f` (µm → m).
+/// The sheath's helical ribs from `z0` to `z1` (None for a smooth sheath): the geometry
+/// of the sheath's mesh and of the prefilled band's clearance test.
+fn rib_spec(
+    d: &Design,
+    groove_r: f64,
+    rib_r: f64,
+    z0: f64,
+    z1: f64,
+    omega: f64,
+) -> Option<parts::HelicalRibs> {
+    match &d.sheath.surface {
+        SheathSurface::Spiral {
+            helix_angle_deg,
+            starts,
+            rib_width_mm,
+            ..
+        } => Some(parts::HelicalRibs {
+            groove_radius: groove_r,
+            rib_radius: rib_r,
+            helix_angle: helix_angle_deg.to_radians(),
+            starts: *starts,
+            rib_width: rib_width_mm * 1e-3,
+            z0,
+            z1,
+            // The bit drags grains towards +θ when it turns positively: grooves descend
+            // along +θ so the drag carries grains down and out.
+            handedness: if omega >= 0.0 { -1.0 } else { 1.0 },
+        }),
+        SheathSurface::Smooth => None,
+    }
+}
+
 /// Fills the lowest `feed.prefill_gap_mm` of the sealed section's gap (between the sheath's
 /// surface there, the groove floor or the smooth wall, and the bore) at random with the
 /// design's grains at `feed.fill_fraction`, keeps those wholly inside the sector and clear
@@ -813,34 +840,13 @@ fn prefill_gap(
     rib_r: f64,
     groove_r: f64,
     z_spiral: f64,
+    ribs: Option<&parts::HelicalRibs>,
     v0: Vec3,
     ps: &mut ParticleSet,
 ) -> Result<usize, Vec<FieldError>> {
     let mm = 1e-3;
     let path = "feed.prefill_gap_mm";
-    let omega = d.bit.speed_rpm * std::f64::consts::TAU / 60.0;
-    let (inner, ribs) = match &d.sheath.surface {
-        SheathSurface::Spiral {
-            helix_angle_deg,
-            starts,
-            rib_width_mm,
-            ..
-        } => (
-            groove_r,
-            Some(parts::HelicalRibs {
-                groove_radius: groove_r,
-                rib_radius: rib_r,
-                helix_angle: helix_angle_deg.to_radians(),
-                starts: *starts,
-                rib_width: rib_width_mm * mm,
-                z0: z_spiral,
-                z1: z_spiral + d.gap.seal_length_mm * mm,
-                // As the sheath's ribs are built (`build`).
-                handedness: if omega >= 0.0 { -1.0 } else { 1.0 },
-            }),
-        ),
-        SheathSurface::Smooth => (rib_r, None),
-    };
+    let inner = if ribs.is_some() { groove_r } else { rib_r };
     let spec = FillSpec {
         region: Region::Annulus {
             base: [0.0, 0.0, z_spiral],
@@ -867,7 +873,7 @@ fn prefill_gap(
         if !(phi > m && phi < alpha - m) {
             continue;
         }
-        if let Some(h) = &ribs {
+        if let Some(h) = ribs {
             let theta = c.y.atan2(c.x);
             let zc = h.rib_centre_z(theta, c.z);
             // dz per unit of arc length along a rib edge at radius rho.
