@@ -118,7 +118,9 @@ impl NeighbourList {
         if self.x_ref.len() != p.len() || self.builds == 0 {
             return true;
         }
-        let maxd2 = par::map_ranges(p.len(), 4096, |_, r| {
+        // Chunks of 1,024: 20 for 20,000 particles, which two threads share evenly (at
+        // 4,096 they were five, three against two; BENCHMARKS.md).
+        let maxd2 = par::map_ranges(p.len(), 1024, |_, r| {
             let mut m: f64 = 0.0;
             for i in r {
                 m = m.max((p.pos[i] - self.x_ref[i]).length_squared());
