@@ -111,10 +111,10 @@ where
 }
 
 /// `src` gathered by `idx` into `out` (`out[k] = src[idx[k]]`, resized to `idx.len()`, its
-/// capacity reused), in fixed chunks.
+/// capacity reused), in fixed chunks (of 1,024: 20 for 20,000 particles).
 pub fn gather_into<T: Copy + Default + Send + Sync>(src: &[T], idx: &[u32], out: &mut Vec<T>) {
     out.resize(idx.len(), T::default());
-    map_chunks1(out, 4096, |start, o| {
+    map_chunks1(out, 1024, |start, o| {
         let idx = &idx[start..start + o.len()];
         for (v, &i) in o.iter_mut().zip(idx) {
             *v = src[i as usize];

@@ -17,8 +17,9 @@ use crate::particles::ParticleSet;
 /// Chunk of particles per task (fixed, independent of the thread count).
 pub const PARTICLE_CHUNK: usize = 512;
 
-/// Particles per task of the wrap, the ghost images and the search cells.
-const WRAP_CHUNK: usize = 4096;
+/// Particles per task of the wrap, the ghost images and the search cells (small enough that
+/// 20,000 particles make 20 tasks, which two threads share evenly; BENCHMARKS.md).
+const WRAP_CHUNK: usize = 1024;
 
 /// Cells of the search grid allowed per entry (real or ghost): enough for cells of one
 /// cut-off in a gas of a few per cent solids, 64 bytes of cell offsets per entry at most.
