@@ -541,9 +541,7 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
 
     let mut ps = ParticleSet::new();
     for (c, r) in placed {
-        let (phi, rho) = sector.polar(c);
-        let m = r / rho;
-        if phi > m && phi < alpha - m {
+        if wholly_in_sector(&sector, c, r) {
             ps.push(
                 Particle {
                     pos: c,
@@ -790,7 +788,15 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
     })
 }
 
-/// The same distribution with every radius multiplied by `f` (µm → m).
+/// Whether the grain of centre `c` and radius `r` lies wholly inside the sector's angle
+/// (by the angle its radius subtends at its distance from the axis).
+fn wholly_in_sector(sector: &Sector, c: Vec3, r: f64) -> bool {
+    let alpha = std::f64::consts::TAU / sector.count as f64;
+    let (phi, rho) = sector.polar(c);
+    let m = r / rho;
+    phi > m && phi < alpha - m
+}
+
 /// The sheath's helical ribs from `z0` to `z1` (None for a smooth sheath): the geometry
 /// of the sheath's mesh and of the prefilled band's clearance test.
 fn rib_spec(
@@ -865,15 +871,13 @@ fn prefill_gap(
         velocity: [0.0; 3],
     };
     let placed = fill(&spec, &[]).map_err(|e| err(path, e.to_string()))?;
-    let alpha = std::f64::consts::TAU / sector.count as f64;
     let mut added = 0;
     for (c, r) in placed {
-        let (phi, rho) = sector.polar(c);
-        let m = r / rho;
-        if !(phi > m && phi < alpha - m) {
+        if !wholly_in_sector(sector, c, r) {
             continue;
         }
         if let Some(h) = ribs {
+            let rho = sector.polar(c).1;
             let theta = c.y.atan2(c.x);
             let zc = h.rib_centre_z(theta, c.z);
             // dz per unit of arc length along a rib edge at radius rho.
@@ -903,6 +907,7 @@ fn prefill_gap(
     Ok(added)
 }
 
+/// The same distribution with every radius multiplied by `f` (µm → m).
 fn scale_distribution(
     d: &crate::particles::distribution::SizeDistribution,
     f: f64,

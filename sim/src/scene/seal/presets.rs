@@ -205,15 +205,20 @@ pub fn preset(name: &str) -> Option<Design> {
             let mut d = rig(
                 name,
                 &format!(
-                    "Group {name}: grid of {n} keyways on the bit, spiral sheath with helix angle 10°, 0.05 mm slot.{}",
+                    "Group {name}: grid of {n} keyways on the bit, spiral sheath with helix angle 10°, 0.05 mm slot.{}{}",
                     if n % 6 != 0 {
                         " The keyway count shares no factor with the 6 rib starts, so no sector is exactly periodic: \
                          the run uses a 60° sector with the nearest multiple of 6 keyways (reported in the summary)."
                     } else {
+                        ""
+                    },
+                    if name == "G10" {
                         " Known limit: at these defaults the run stops at its overlap guard about 60 ms in \
                          (two grains at the bit bore, 1.75 mm up the sealed section, squeezed together past 10 % \
                          of a radius: rigid spheres cannot give way as crushed grains would; BENCHMARKS.md), so \
                          compare its first 50 ms (run.duration_s 0.05) with G11 and G12."
+                    } else {
+                        ""
                     }
                 ),
             );
