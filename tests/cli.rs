@@ -477,6 +477,12 @@ fn compare_tables_and_charts_two_jobs() {
     let mut jobs = Vec::new();
     // One job from a design file, one from the preset with --set overrides.
     let design = short_quick(&dir, "quick-a", 1.0);
+    // Job a starts with grains in the gap (2,710 per sector in its lowest 0.1 mm), so that
+    // the sealed-section rows of --from-s below have grains to count.
+    let mut a: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&design).unwrap()).unwrap();
+    a["feed"]["prefill_gap_mm"] = serde_json::json!(0.1);
+    std::fs::write(&design, a.to_string()).unwrap();
     let sets = [
         "name=quick-b",
         "run.duration_s=0.0015",
@@ -563,6 +569,80 @@ fn compare_tables_and_charts_two_jobs() {
     assert!(
         svg.contains("quick-a") && svg.contains("quick-b"),
         "legend lacks a job"
+    );
+    // --from-s adds the stretch from that time on: the sealed section's grains on the full
+    // ring at its first and last sample and their grain-weighted mean v_z, checked here
+    // against job a's own series.csv; a time past the run's end is refused, naming the flag.
+    let from = 0.0007;
+    let out = Command::new(bin())
+        .arg("compare")
+        .args(&jobs)
+        .args(["--from-s", &from.to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    let text = std::fs::read_to_string(jobs[0].join("series.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .filter(|r: &Vec<f64>| r[col("t_s")] >= from)
+        .collect();
+    assert!(rows.len() >= 2, "too few samples after {from} s");
+    assert!(
+        rows[0][col("in_seal")] > 0.0,
+        "job a has no grains in the sealed section"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(jobs[0].join("summary.json")).unwrap())
+            .unwrap();
+    let sectors = summary["sectors"].as_f64().unwrap();
+    let (n0, n1) = (
+        rows[0][col("in_seal")] * sectors,
+        rows[rows.len() - 1][col("in_seal")] * sectors,
+    );
+    let w: f64 = rows.iter().map(|r| r[col("in_seal")]).sum();
+    let vz = if w > 0.0 {
+        rows.iter()
+            .map(|r| r[col("in_seal")] * r[col("seal_mean_vz_m_s")])
+            .sum::<f64>()
+            / w
+    } else {
+        0.0
+    };
+    let line = |label: &str| {
+        table
+            .lines()
+            .find(|l| l.starts_with(&format!("| {label}")))
+            .unwrap_or_else(|| panic!("no row {label}: {table}"))
+            .to_string()
+    };
+    let grains = line("from: grains in the sealed section");
+    assert!(
+        grains.contains(&format!("| {n0:.0} → {n1:.0}")),
+        "{grains} (want {n0:.0} → {n1:.0})"
+    );
+    let vz_row = line("from: sealed-section mean v_z");
+    assert!(
+        vz_row.contains(&format!("| {vz:.4e} |")),
+        "{vz_row} (want {vz:.4e})"
+    );
+    let out = Command::new(bin())
+        .arg("compare")
+        .args(&jobs)
+        .args(["--from-s", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--from-s 1 leaves fewer than two samples")
     );
     // A job that is not done is refused, naming the folder.
     let broken = dir.join("broken");

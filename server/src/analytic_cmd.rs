@@ -91,6 +91,52 @@ impl Job {
         Ok(analytic::second_half_slope(t, &y))
     }
 
+    /// The sealed section from `from_s` to the end of the run: its grains on the full ring
+    /// at the first sample at or after `from_s` and at the last, and their mean axial and
+    /// circumferential velocity over those samples (each sample weighted by its grain
+    /// count, as the summary's run means are).
+    pub fn window(&self, from_s: f64) -> anyhow::Result<Window> {
+        let t = self.column("t_s")?;
+        let n = self.column("in_seal")?;
+        let vz = self.column("seal_mean_vz_m_s")?;
+        let vt = self.column("seal_mean_vtheta_m_s")?;
+        let gap = self.column("gap_mass_g")?;
+        let first = t
+            .iter()
+            .position(|&x| x >= from_s)
+            .filter(|&k| k + 1 < t.len());
+        let Some(first) = first else {
+            bail!(
+                "{}: --from-s {from_s} leaves fewer than two samples (the run ends at {} s)",
+                self.dir.display(),
+                t.last().copied().unwrap_or(0.0)
+            );
+        };
+        let last = t.len() - 1;
+        let sectors = self.summary["sectors"].as_f64().unwrap_or(1.0);
+        let weight: f64 = n[first..].iter().sum();
+        let mean = |v: &[f64]| {
+            if weight > 0.0 {
+                v[first..]
+                    .iter()
+                    .zip(&n[first..])
+                    .map(|(a, w)| a * w)
+                    .sum::<f64>()
+                    / weight
+            } else {
+                0.0
+            }
+        };
+        Ok(Window {
+            t0_s: t[first],
+            t1_s: t[last],
+            seal_grains: (n[first] * sectors, n[last] * sectors),
+            seal_mean_vz: mean(vz),
+            seal_mean_vtheta: mean(vt),
+            gap_mass_g: (gap[first], gap[last]),
+        })
+    }
+
     fn calibration_run(&self) -> anyhow::Result<CalibrationRun> {
         Ok(CalibrationRun {
             name: self.design.name.clone(),
@@ -101,6 +147,18 @@ impl Job {
             wall_seconds: self.summary["wall_seconds"].as_f64().unwrap_or(f64::NAN),
         })
     }
+}
+
+/// A stretch of a job's series, from `Job::window`.
+pub struct Window {
+    pub t0_s: f64,
+    pub t1_s: f64,
+    /// Grains in the sealed section on the full ring, at `t0_s` and `t1_s`.
+    pub seal_grains: (f64, f64),
+    pub seal_mean_vz: f64,
+    pub seal_mean_vtheta: f64,
+    /// Gap mass (full ring) at `t0_s` and `t1_s`.
+    pub gap_mass_g: (f64, f64),
 }
 
 /// `sealdem analytic`.
@@ -332,7 +390,9 @@ const COMPARED: [(&str, &str, &str, &str, f64); 5] = [
 
 /// `sealdem compare`: finished jobs side by side (a Markdown table on stdout, overlaid SVG
 /// charts in `out`).
-pub fn compare(dirs: &[PathBuf], out: Option<&Path>) -> anyhow::Result<i32> {
+/// With `from_s`, adds rows for the stretch from that time to the end (`Job::window`):
+/// what a run's means hide when a start-up transient dominates them.
+pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> anyhow::Result<i32> {
     if dirs.len() < 2 {
         bail!("give at least two job folders");
     }
@@ -387,6 +447,44 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>) -> anyhow::Result<i32> {
         .collect::<Result<_, _>>()?;
     table.push_str(&nets.join(" | "));
     table.push_str(" |\n");
+    if let Some(from) = from_s {
+        if !(from.is_finite() && from >= 0.0) {
+            bail!("--from-s must be a time ≥ 0 s (got {from})");
+        }
+        let w: Vec<Window> = jobs
+            .iter()
+            .map(|j| j.window(from))
+            .collect::<Result<_, _>>()?;
+        let mut row = |label: &str, cell: &dyn Fn(&Window) -> String| {
+            table.push_str(&format!("| {label} | "));
+            table.push_str(&w.iter().map(cell).collect::<Vec<_>>().join(" | "));
+            table.push_str(" |\n");
+        };
+        row(&format!("from {from} s: samples (s)"), &|w| {
+            format!("{:.4} – {:.4}", w.t0_s, w.t1_s)
+        });
+        row(
+            "from: grains in the sealed section, full ring (first → last)",
+            &|w| {
+                let (a, b) = w.seal_grains;
+                let change = if a > 0.0 {
+                    format!(" ({:+.1} %)", 100.0 * (b - a) / a)
+                } else {
+                    String::new()
+                };
+                format!("{a:.0} → {b:.0}{change}")
+            },
+        );
+        row("from: sealed-section mean v_z (m/s)", &|w| {
+            format!("{:.4e}", w.seal_mean_vz)
+        });
+        row("from: sealed-section mean v_θ (m/s)", &|w| {
+            format!("{:.4e}", w.seal_mean_vtheta)
+        });
+        row("from: gap mass (g, first → last)", &|w| {
+            format!("{:.4e} → {:.4e}", w.gap_mass_g.0, w.gap_mass_g.1)
+        });
+    }
     print!("{table}");
     if let Some(dir) = out {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

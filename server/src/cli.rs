@@ -99,6 +99,11 @@ pub enum Command {
         /// Write compare.md and the charts (SVG + CSV) here.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also tabulate the stretch from this simulated time to the end: the sealed
+        /// section's grains (full ring) at its first and last sample, their mean v_z and
+        /// v_θ, the gap mass.
+        #[arg(long)]
+        from_s: Option<f64>,
     },
     /// Print the built-in designs as JSON (all, or one).
     Presets { name: Option<String> },
@@ -404,7 +409,9 @@ pub fn main() -> i32 {
                 .join(" ");
             crate::analytic_cmd::calibrate(&smooth, &spiral, &held_out, &out, &command)
         }
-        Command::Compare { jobs, out } => crate::analytic_cmd::compare(&jobs, out.as_deref()),
+        Command::Compare { jobs, out, from_s } => {
+            crate::analytic_cmd::compare(&jobs, out.as_deref(), from_s)
+        }
         Command::Scene {
             scene,
             out,
