@@ -213,10 +213,11 @@ pub fn preset(name: &str) -> Option<Design> {
                         ""
                     },
                     if name == "G10" {
-                        " Known limit: at these defaults the run stops at its overlap guard about 60 ms in \
-                         (two grains at the bit bore, 1.75 mm up the sealed section, squeezed together past 10 % \
-                         of a radius: rigid spheres cannot give way as crushed grains would; BENCHMARKS.md), so \
-                         compare its first 50 ms (run.duration_s 0.05) with G11 and G12."
+                        " Differs from the other rig groups: G10 runs 50 ms, not 100. Run longer, it stops at \
+                         its overlap guard about 60 ms in (two grains at the bit bore, 1.75 mm up the sealed \
+                         section, squeezed together past 10 % of a radius: rigid spheres cannot give way as \
+                         crushed grains would; BENCHMARKS.md), so compare its leakage rate, not its leaked mass, \
+                         with G11 and G12."
                     } else {
                         ""
                     }
@@ -224,6 +225,9 @@ pub fn preset(name: &str) -> Option<Design> {
             );
             d.bit.interface = grid(n);
             d.sheath.surface = spiral(10.0);
+            if name == "G10" {
+                d.run.duration_s = 0.05;
+            }
             d
         }
         "G13" => {
@@ -271,6 +275,9 @@ mod tests {
             Interface::Grid { keyways: 37, .. }
         ));
         assert_eq!(preset("G3").unwrap().gap.slot_mm, 0.01);
+        // G10 stops at its overlap guard about 60 ms into a 100 ms run: it runs 50 ms.
+        assert_eq!(preset("G10").unwrap().run.duration_s, 0.05);
+        assert_eq!(preset("G11").unwrap().run.duration_s, 0.1);
         assert!(matches!(
             preset("G13").unwrap().bit.interface,
             Interface::Knurl { .. }
