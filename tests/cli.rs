@@ -134,6 +134,33 @@ fn omitted_dt_is_twenty_percent_of_rayleigh() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("20 % of the Rayleigh"));
 }
 
+/// A scene's `reorder_every` (reorder at every K-th rebuild): 0 is refused, naming the
+/// field; 5 runs.
+#[test]
+fn scene_reorder_every_is_validated() {
+    let dir = tmpdir("reorder-every");
+    let mut scene: serde_json::Value = example("two_spheres");
+    scene["duration"] = serde_json::json!(1e-5);
+    for (k, ok) in [(0, false), (5, true)] {
+        scene["reorder_every"] = serde_json::json!(k);
+        let f = dir.join(format!("scene-{k}.json"));
+        std::fs::write(&f, scene.to_string()).unwrap();
+        let o = Command::new(bin())
+            .arg("scene")
+            .arg(&f)
+            .arg("--out")
+            .arg(dir.join(format!("out-{k}")))
+            .arg("--quiet")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.success(), ok, "reorder_every {k}: {err}");
+        if !ok {
+            assert!(err.contains("reorder_every"), "{err}");
+        }
+    }
+}
+
 #[test]
 fn unstable_scene_fails_with_named_check_and_no_trajectory() {
     let dir = tmpdir("unstable");

@@ -154,9 +154,13 @@ pub fn run(
     json_out: bool,
     case: &str,
     export_data: Option<std::path::PathBuf>,
+    reorder_every: u32,
 ) -> anyhow::Result<i32> {
     if n < 100 {
         anyhow::bail!("--particles: must be at least 100 (got {n})");
+    }
+    if reorder_every == 0 {
+        anyhow::bail!("--reorder-every: must be at least 1 (1: reorder at every rebuild)");
     }
     if threads.contains(&0) {
         anyhow::bail!("--threads: every count must be at least 1");
@@ -173,6 +177,7 @@ pub fn run(
                 "dilute" => bench::dilute_gas(n, 1),
                 other => anyhow::bail!("--case: unknown case '{other}' (dense, lattice, dilute)"),
             };
+            world.neighbours.reorder_every = reorder_every;
             if let Some(path) = &export_data {
                 write_peer_data(&world, path)?;
             }
@@ -232,6 +237,7 @@ pub fn run(
         "particles": np,
         "steps": steps,
         "dt": world.settings.dt,
+        "reorder_every": reorder_every,
         "settle_steps": settle_steps,
         "setup_seconds": setup_s,
         "pairs_in_list": world.neighbours.pairs.len(),

@@ -256,6 +256,10 @@ pub enum Command {
         /// the side-by-side runs of `bench/peers.sh`.
         #[arg(long)]
         export_data: Option<PathBuf>,
+        /// Reorder the particles at every K-th neighbour rebuild only (default 1: every
+        /// rebuild), as a scene file's `reorder_every`.
+        #[arg(long, default_value_t = 1)]
+        reorder_every: u32,
     },
 }
 
@@ -459,7 +463,16 @@ pub fn main() -> i32 {
             json,
             case,
             export_data,
-        } => crate::bench::run(particles, steps, threads, json, &case, export_data),
+            reorder_every,
+        } => crate::bench::run(
+            particles,
+            steps,
+            threads,
+            json,
+            &case,
+            export_data,
+            reorder_every,
+        ),
     };
     match r {
         Ok(code) => code,

@@ -717,3 +717,42 @@ fn history_survives_wrap_and_reorder_sector_6_off_origin() {
         13,
     ));
 }
+
+/// `reorder_every`: in a fast dilute gas the particle order changes at a rebuild only when
+/// the rebuilds before it are a multiple of K (the first one always reorders); with K = 1
+/// nearly every rebuild reorders, with a K beyond the run none after the first does.
+#[test]
+fn reorder_only_at_every_k_th_rebuild() {
+    for k in [1u32, 3, 1_000_000] {
+        let mut w = sealdem_sim::scene::bench::dilute_gas(2000, 5);
+        w.neighbours.reorder_every = k;
+        w.prepare().unwrap();
+        let mut last = w.particles.id.clone();
+        let mut builds = w.neighbours.builds;
+        let (mut rebuilds, mut reorders) = (0, 0);
+        for _ in 0..400 {
+            w.step().unwrap();
+            if w.neighbours.builds == builds {
+                continue;
+            }
+            assert_eq!(
+                w.neighbours.builds,
+                builds + 1,
+                "K={k}: two rebuilds in a step"
+            );
+            rebuilds += 1;
+            if w.particles.id != last {
+                assert_eq!(builds % k as u64, 0, "K={k}: reordered at rebuild {builds}");
+                reorders += 1;
+            }
+            last = w.particles.id.clone();
+            builds = w.neighbours.builds;
+        }
+        assert!(rebuilds >= 20, "K={k}: only {rebuilds} rebuilds");
+        match k {
+            1 => assert!(reorders * 2 > rebuilds, "K=1: {reorders} of {rebuilds}"),
+            3 => assert!(reorders >= rebuilds / 6, "K=3: {reorders} of {rebuilds}"),
+            _ => assert_eq!(reorders, 0, "K={k}"),
+        }
+    }
+}

@@ -90,6 +90,12 @@ pub struct RebuildReport {
 pub struct NeighbourList {
     pub skin: f64,
     pub reorder: bool,
+    /// Reorder the particles at every this-many-th rebuild only (1, the default: at every
+    /// rebuild; the first rebuild always reorders). In a dilute gas, where a rebuild comes
+    /// every few steps, reordering every 10th rebuild was 11 % faster on two threads
+    /// (BENCHMARKS.md); other values give other particle orders and hence results that
+    /// differ in the last digits, and then more (the dynamics are chaotic).
+    pub reorder_every: u32,
     pub pairs: PairList,
     pub mesh: MeshCandidates,
     pub images: ImageTable,
@@ -104,6 +110,7 @@ impl NeighbourList {
         NeighbourList {
             skin,
             reorder: true,
+            reorder_every: 1,
             pairs: PairList::default(),
             mesh: MeshCandidates::default(),
             images: ImageTable::new(per),
@@ -234,7 +241,8 @@ impl NeighbourList {
         }
         let grid = Grid::new(lo, hi, cutoff, 2 * (keep.len() + ghosts.len()));
         // 4. Reorder reals by cell.
-        let order: Vec<u32> = if self.reorder {
+        let order: Vec<u32> = if self.reorder && self.builds % self.reorder_every.max(1) as u64 == 0
+        {
             let cells: Vec<u32> = keep
                 .iter()
                 .map(|&i| grid.cell_of(p.pos[i as usize]))

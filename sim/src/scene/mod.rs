@@ -57,6 +57,10 @@ pub struct SceneSpec {
     /// Verlet skin, m (default 0.2 × the largest radius).
     #[serde(default)]
     pub skin: Option<f64>,
+    /// Reorder the particles along the cell grid at every this-many-th neighbour rebuild
+    /// (default 1: every rebuild). Larger values pay in a dilute, fast-rebuilding scene.
+    #[serde(default)]
+    pub reorder_every: Option<u32>,
     #[serde(default)]
     pub normal_clip: NormalClip,
     #[serde(default)]
@@ -685,6 +689,10 @@ pub fn build(
         Some(s) => positive("skin", s)?,
         None => 0.0,
     };
+    let reorder_every = spec.reorder_every.unwrap_or(1);
+    if reorder_every == 0 {
+        return err("reorder_every", "must be ≥ 1 (1: reorder at every rebuild)");
+    }
     let guard = spec.guard;
     positive("guard.max_overlap_fraction", guard.max_overlap_fraction)?;
     positive("guard.max_move_fraction", guard.max_move_fraction)?;
@@ -727,7 +735,8 @@ pub fn build(
         guard,
         domain,
     };
-    let world = World::new(set, &ms, walls, per, settings);
+    let mut world = World::new(set, &ms, walls, per, settings);
+    world.neighbours.reorder_every = reorder_every;
     Ok(BuiltScene {
         world,
         duration: spec.duration,
