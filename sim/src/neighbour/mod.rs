@@ -92,7 +92,7 @@ pub struct NeighbourList {
     pub reorder: bool,
     /// Reorder the particles at every this-many-th rebuild only (1, the default: at every
     /// rebuild; the first rebuild always reorders). In a dilute gas, where a rebuild comes
-    /// every few steps, reordering every 10th rebuild was 11 % faster on two threads
+    /// every few steps, reordering every 10th rebuild was 10 % faster on two threads
     /// (BENCHMARKS.md); other values give other particle orders and hence results that
     /// differ in the last digits, and then more (the dynamics are chaotic).
     pub reorder_every: u32,
