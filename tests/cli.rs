@@ -567,20 +567,23 @@ fn compare_tables_and_charts_two_jobs() {
         assert!(err.contains(says), "--set {set}: {err}");
     }
     assert!(!dir.join("refused").exists(), "a refused run wrote files");
+    // `sealdem compare` on the two jobs with `extra` arguments: its table, once it succeeded.
+    let compare = |extra: &[&str]| {
+        let out = Command::new(bin())
+            .arg("compare")
+            .args(&jobs)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "compare {extra:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
     let charts = dir.join("charts");
-    let out = Command::new(bin())
-        .arg("compare")
-        .args(&jobs)
-        .arg("--out")
-        .arg(&charts)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let table = String::from_utf8_lossy(&out.stdout);
+    let table = compare(&["--out", charts.to_str().unwrap()]);
     assert!(table.contains("| | quick-a | quick-b |"), "{table}");
     assert!(table.contains("final gap mass"), "{table}");
     for f in [
@@ -601,18 +604,7 @@ fn compare_tables_and_charts_two_jobs() {
     // ring at its first and last sample and their grain-weighted mean v_z, checked here
     // against job a's own series.csv; a time past the run's end is refused, naming the flag.
     let from = 0.0007;
-    let out = Command::new(bin())
-        .arg("compare")
-        .args(&jobs)
-        .args(["--from-s", &from.to_string()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let table = String::from_utf8_lossy(&out.stdout);
+    let table = compare(&["--from-s", &from.to_string()]);
     let text = std::fs::read_to_string(jobs[0].join("series.csv")).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
