@@ -486,22 +486,7 @@ pub fn build(design: &Design) -> Result<SealScene, Vec<FieldError>> {
     // Feed: fill the reservoir annulus (full ring), keep the grains wholly inside the sector.
     let ring_area = std::f64::consts::PI * (rb * rb - res_in * res_in);
     let sector_area = ring_area / k as f64;
-    let spec = FillSpec {
-        region: Region::Annulus {
-            base: [0.0, 0.0, z_piston],
-            axis: [0.0, 0.0, 1.0],
-            inner_radius: res_in,
-            outer_radius: rb,
-            length: -z_piston,
-        },
-        distribution: dist.clone(),
-        count: None,
-        solid_fraction: Some(d.feed.fill_fraction),
-        seed: d.run.seed,
-        max_attempts_per_particle: 1000,
-        material: "regolith".into(),
-        velocity: [0.0; 3],
-    };
+    let spec = regolith_annulus(d, &dist, z_piston, res_in, rb, -z_piston, d.run.seed);
     // The design's grains, placed as densely as random insertion manages against the
     // entrance (less for the packing piston to sweep); the loose fill if that jams.
     let count = spec
@@ -797,6 +782,36 @@ fn wholly_in_sector(sector: &Sector, c: Vec3, r: f64) -> bool {
     phi > m && phi < alpha - m
 }
 
+/// A random fill of the design's grains at the feed's solid fraction in the annulus about
+/// the z axis between radii `inner` and `outer`, from `z0` up over `length` (the reservoir
+/// and the prefilled band of the gap).
+fn regolith_annulus(
+    d: &Design,
+    dist: &crate::particles::distribution::SizeDistribution,
+    z0: f64,
+    inner: f64,
+    outer: f64,
+    length: f64,
+    seed: u64,
+) -> FillSpec {
+    FillSpec {
+        region: Region::Annulus {
+            base: [0.0, 0.0, z0],
+            axis: [0.0, 0.0, 1.0],
+            inner_radius: inner,
+            outer_radius: outer,
+            length,
+        },
+        distribution: dist.clone(),
+        count: None,
+        solid_fraction: Some(d.feed.fill_fraction),
+        seed,
+        max_attempts_per_particle: 1000,
+        material: "regolith".into(),
+        velocity: [0.0; 3],
+    }
+}
+
 /// The sheath's helical ribs from `z0` to `z1` (None for a smooth sheath): the geometry
 /// of the sheath's mesh and of the prefilled band's clearance test.
 fn rib_spec(
@@ -853,23 +868,17 @@ fn prefill_gap(
     let mm = 1e-3;
     let path = "feed.prefill_gap_mm";
     let inner = if ribs.is_some() { groove_r } else { rib_r };
-    let spec = FillSpec {
-        region: Region::Annulus {
-            base: [0.0, 0.0, z_spiral],
-            axis: [0.0, 0.0, 1.0],
-            inner_radius: inner,
-            outer_radius: rb,
-            length: d.feed.prefill_gap_mm * mm,
-        },
-        distribution: dist.clone(),
-        count: None,
-        solid_fraction: Some(d.feed.fill_fraction),
-        // Not the reservoir's seed: its own draws.
-        seed: d.run.seed ^ 0x9e37_79b9_7f4a_7c15,
-        max_attempts_per_particle: 1000,
-        material: "regolith".into(),
-        velocity: [0.0; 3],
-    };
+    // Not the reservoir's seed: its own draws.
+    let seed = d.run.seed ^ 0x9e37_79b9_7f4a_7c15;
+    let spec = regolith_annulus(
+        d,
+        dist,
+        z_spiral,
+        inner,
+        rb,
+        d.feed.prefill_gap_mm * mm,
+        seed,
+    );
     let placed = fill(&spec, &[]).map_err(|e| err(path, e.to_string()))?;
     let mut added = 0;
     for (c, r) in placed {
