@@ -75,12 +75,15 @@ fn time_steps(world: &mut World, steps: u64) -> anyhow::Result<(f64, f64, Option
     let mut contacts = 0.0;
     let cpu0 = pool_cpu_seconds();
     let t0 = Instant::now();
-    for s in 0..steps {
-        world.step().map_err(|e| anyhow::anyhow!("{e}"))?;
-        if s % 10 == 0 {
-            contacts += (2 * world.pair_contacts + world.wall_contacts) as f64;
+    sealdem_sim::par::keep_awake(|| -> anyhow::Result<()> {
+        for s in 0..steps {
+            world.step().map_err(|e| anyhow::anyhow!("{e}"))?;
+            if s % 10 == 0 {
+                contacts += (2 * world.pair_contacts + world.wall_contacts) as f64;
+            }
         }
-    }
+        Ok(())
+    })?;
     let wall = t0.elapsed().as_secs_f64();
     let cpu = match (cpu0, pool_cpu_seconds()) {
         (Some(a), Some(b)) => Some(b - a),
@@ -183,7 +186,8 @@ pub fn run(
             }
             let mut settle = 0;
             if case_s == "dense" {
-                settle = bench::settle(&mut world, 200_000).map_err(|e| anyhow::anyhow!("{e}"))?;
+                settle = sealdem_sim::par::keep_awake(|| bench::settle(&mut world, 200_000))
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
             } else {
                 world.prepare().map_err(|e| anyhow::anyhow!("{e}"))?;
             }

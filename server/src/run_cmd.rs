@@ -148,41 +148,46 @@ pub fn run_scene(
         progress.frame(&scene);
     }
     let mut cancelled = false;
-    while result.is_ok() && scene.world.steps < total_steps {
-        if let Err(e) = scene.world.step() {
-            result = Err(e);
-            break;
-        }
-        obs.after_step(&mut scene.world);
-        let step = scene.world.steps;
-        if step % sample_every == 0 || step == total_steps {
-            let s = obs.sample(&scene.world);
-            if !s.balance_closes() {
-                anyhow::bail!(
-                    "internal error: the particle count does not close at t = {} s: {s:?}",
-                    s.t_s
-                );
-            }
-            writeln!(series, "{}", s.csv_row())?;
-            series.flush()?;
-            let frac = step as f64 / total_steps as f64;
-            let el = start.elapsed().as_secs_f64();
-            let eta = if frac > 0.0 {
-                el * (1.0 - frac) / frac
-            } else {
-                f64::NAN
-            };
-            progress.sample(&s, frac, eta);
-            samples.push(s);
-            if progress.cancelled() {
-                cancelled = true;
+    // The pool's other threads poll for the steps' parallel loops instead of sleeping
+    // between them (par::keep_awake; the results do not change).
+    sealdem_sim::par::keep_awake(|| -> anyhow::Result<()> {
+        while result.is_ok() && scene.world.steps < total_steps {
+            if let Err(e) = scene.world.step() {
+                result = Err(e);
                 break;
             }
+            obs.after_step(&mut scene.world);
+            let step = scene.world.steps;
+            if step % sample_every == 0 || step == total_steps {
+                let s = obs.sample(&scene.world);
+                if !s.balance_closes() {
+                    anyhow::bail!(
+                        "internal error: the particle count does not close at t = {} s: {s:?}",
+                        s.t_s
+                    );
+                }
+                writeln!(series, "{}", s.csv_row())?;
+                series.flush()?;
+                let frac = step as f64 / total_steps as f64;
+                let el = start.elapsed().as_secs_f64();
+                let eta = if frac > 0.0 {
+                    el * (1.0 - frac) / frac
+                } else {
+                    f64::NAN
+                };
+                progress.sample(&s, frac, eta);
+                samples.push(s);
+                if progress.cancelled() {
+                    cancelled = true;
+                    break;
+                }
+            }
+            if step % frame_every == 0 || step == total_steps {
+                progress.frame(&scene);
+            }
         }
-        if step % frame_every == 0 || step == total_steps {
-            progress.frame(&scene);
-        }
-    }
+        Ok(())
+    })?;
     series.flush()?;
     drop(series);
     let wall = start.elapsed().as_secs_f64();

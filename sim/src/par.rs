@@ -122,6 +122,84 @@ pub fn gather_into<T: Copy + Default + Send + Sync>(src: &[T], idx: &[u32], out:
     });
 }
 
+/// How long a thread kept awake by [`keep_awake`] polls for work without finding any
+/// before it starts to sleep between polls (so that a pool left idle during a long
+/// sequential stretch, or nested under another pool's run, stops using a core).
+#[cfg(feature = "parallel")]
+const AWAKE_IDLE_BEFORE_SLEEP: std::time::Duration = std::time::Duration::from_millis(2);
+
+/// Runs `f` on the calling thread while the other threads of the current rayon pool stay
+/// awake, polling for the jobs that `f`'s parallel loops hand out, instead of falling
+/// asleep between loops. A time step has a handful of parallel loops of tens to hundreds
+/// of microseconds each, with short sequential stretches between them; a rayon worker
+/// that has gone to sleep in such a stretch takes tens of microseconds to wake up on a
+/// virtual machine (the idle vCPU halts), which on the two-core machine of BENCHMARKS.md
+/// cost more than the second thread saved. MPI codes do the same: their ranks busy-poll.
+///
+/// Results are unchanged (the loops' chunks do not depend on which thread runs them). On a
+/// pool of one thread, or outside a pool, this is `f()`. A polling thread that finds no
+/// work for 2 ms sleeps 0.2 ms between polls until work comes again.
+pub fn keep_awake<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(feature = "parallel")]
+    {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let Some(owner) = rayon::current_thread_index() else {
+            return f();
+        };
+        let n = rayon::current_num_threads();
+        if n < 2 {
+            return f();
+        }
+        let stop = AtomicBool::new(false);
+        // Set when `f` returns or unwinds: the scope waits for the pollers, which must end.
+        struct Stop<'a>(&'a AtomicBool);
+        impl Drop for Stop<'_> {
+            fn drop(&mut self) {
+                self.0.store(true, Ordering::Release);
+            }
+        }
+        let stop = &stop;
+        rayon::in_place_scope(|s| {
+            let _stop = Stop(stop);
+            for _ in 1..n {
+                s.spawn(move |_| poll_for_work(stop, owner));
+            }
+            f()
+        })
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        f()
+    }
+}
+
+/// The body of a thread kept awake: runs the pool's jobs as they come until `stop`.
+#[cfg(feature = "parallel")]
+fn poll_for_work(stop: &std::sync::atomic::AtomicBool, owner: usize) {
+    use std::sync::atomic::Ordering;
+    use std::time::{Duration, Instant};
+    // The owner of `f` may pick this job up itself while it waits for one of its loops;
+    // polling there would never return to `f`.
+    if rayon::current_thread_index() == Some(owner) {
+        return;
+    }
+    let mut idle_since: Option<Instant> = None;
+    while !stop.load(Ordering::Acquire) {
+        match rayon::yield_now() {
+            Some(rayon::Yield::Executed) => idle_since = None,
+            Some(rayon::Yield::Idle) => {
+                let t = *idle_since.get_or_insert_with(Instant::now);
+                if t.elapsed() > AWAKE_IDLE_BEFORE_SLEEP {
+                    std::thread::sleep(Duration::from_micros(200));
+                } else {
+                    std::hint::spin_loop();
+                }
+            }
+            None => return,
+        }
+    }
+}
+
 /// Number of threads the current pool would use (1 without the `parallel` feature).
 pub fn threads() -> usize {
     #[cfg(feature = "parallel")]
@@ -131,5 +209,52 @@ pub fn threads() -> usize {
     #[cfg(not(feature = "parallel"))]
     {
         1
+    }
+}
+
+#[cfg(all(test, feature = "parallel"))]
+mod tests {
+    use super::*;
+
+    fn pool(n: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .expect("a pool")
+    }
+
+    fn sums() -> Vec<f64> {
+        map_ranges(100_000, 1024, |_, r| r.map(|i| (i as f64).sqrt()).sum())
+    }
+
+    #[test]
+    fn kept_awake_the_loops_give_the_same_results() {
+        let plain = pool(1).install(sums);
+        for n in [1, 2, 3] {
+            let awake = pool(n).install(|| keep_awake(|| (0..50).map(|_| sums()).last()));
+            assert_eq!(awake.as_deref(), Some(&plain[..]), "{n} threads");
+        }
+        // Outside a pool it is a plain call.
+        assert_eq!(keep_awake(|| 7), 7);
+    }
+
+    #[test]
+    fn kept_awake_nested_and_unwinding_returns() {
+        let p = pool(2);
+        // Nested: the inner call's pollers end with it, the outer's with the outer.
+        let r = p.install(|| keep_awake(|| keep_awake(sums).len() + keep_awake(sums).len()));
+        assert_eq!(r, 2 * 98);
+        // A panic in `f` stops the pollers (else the scope would wait for them forever).
+        let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            p.install(|| {
+                keep_awake(|| {
+                    let _ = sums();
+                    panic!("stop")
+                })
+            })
+        }));
+        assert!(res.is_err());
+        // The pool still works.
+        assert_eq!(p.install(|| keep_awake(sums)).len(), 98);
     }
 }
