@@ -122,6 +122,60 @@ pub fn gather_into<T: Copy + Default + Send + Sync>(src: &[T], idx: &[u32], out:
     });
 }
 
+/// `f(index, item)` for each item, results in order.
+pub fn map_items<T, R, F>(items: Vec<T>, f: F) -> Vec<R>
+where
+    T: Send,
+    R: Send,
+    F: Fn(usize, T) -> R + Sync + Send,
+{
+    #[cfg(feature = "parallel")]
+    {
+        items
+            .into_par_iter()
+            .enumerate()
+            .map(|(k, t)| f(k, t))
+            .collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        items
+            .into_iter()
+            .enumerate()
+            .map(|(k, t)| f(k, t))
+            .collect()
+    }
+}
+
+/// In-place inclusive prefix sum of `v` (`v[k] = v[0] + … + v[k]`), in fixed chunks: each
+/// chunk's own sums, then each chunk offset by the totals of those before it (integers: the
+/// same result as the sequential sum).
+pub fn inclusive_scan(v: &mut [u32], chunk: usize) {
+    let totals = map_chunks1(v, chunk, |_, c| {
+        let mut acc = 0u32;
+        for x in c.iter_mut() {
+            acc += *x;
+            *x = acc;
+        }
+        acc
+    });
+    let mut offsets = Vec::with_capacity(totals.len());
+    let mut acc = 0u32;
+    for t in totals {
+        offsets.push(acc);
+        acc += t;
+    }
+    let offsets = &offsets;
+    map_chunks1(v, chunk, |start, c| {
+        let off = offsets[start / chunk];
+        if off != 0 {
+            for x in c.iter_mut() {
+                *x += off;
+            }
+        }
+    });
+}
+
 /// How long a thread kept awake by [`keep_awake`] polls for work without finding any
 /// before it starts to sleep between polls (so that a pool left idle during a long
 /// sequential stretch, or nested under another pool's run, stops using a core).
@@ -225,6 +279,20 @@ mod tests {
 
     fn sums() -> Vec<f64> {
         map_ranges(100_000, 1024, |_, r| r.map(|i| (i as f64).sqrt()).sum())
+    }
+
+    #[test]
+    fn the_chunked_scan_is_the_prefix_sum() {
+        let v: Vec<u32> = (0..10_000u32).map(|k| (k * 7919) % 13).collect();
+        let mut seq = v.clone();
+        for k in 1..seq.len() {
+            seq[k] += seq[k - 1];
+        }
+        for chunk in [1, 7, 1024, 20_000] {
+            let mut par = v.clone();
+            pool(2).install(|| inclusive_scan(&mut par, chunk));
+            assert_eq!(par, seq, "chunk {chunk}");
+        }
     }
 
     #[test]

@@ -25,6 +25,13 @@ const WRAP_CHUNK: usize = 1024;
 /// cut-off in a gas of a few per cent solids, 64 bytes of cell offsets per entry at most.
 const SEARCH_CELLS_PER_ENTRY: usize = 16;
 
+/// Chunk of the search grid's cell counts for their clearing and prefix sum (a dilute gas of
+/// 20,000 has some 200,000 cells: about 12 chunks).
+const SCAN_CHUNK: usize = 16_384;
+
+/// Ranges of cells whose entries are placed in parallel in the search grid's counting sort.
+const SCATTER_RANGES: usize = 4;
+
 /// The pair list and its per-pair contact history.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
@@ -225,12 +232,24 @@ impl NeighbourList {
         let keep: Vec<u32> = (0..n_old as u32)
             .filter(|&i| !remove.get(i as usize).copied().unwrap_or(false))
             .collect();
-        let mut lo = Vec3::splat(f64::INFINITY);
-        let mut hi = Vec3::splat(f64::NEG_INFINITY);
-        for &i in &keep {
-            lo = lo.min(p.pos[i as usize]);
-            hi = hi.max(p.pos[i as usize]);
-        }
+        // The bounds in chunks (min and max are exact in any order).
+        let (mut lo, mut hi) = {
+            let (pos, keep) = (&p.pos, &keep);
+            par::map_ranges(keep.len(), WRAP_CHUNK, |_, r| {
+                let mut lo = Vec3::splat(f64::INFINITY);
+                let mut hi = Vec3::splat(f64::NEG_INFINITY);
+                for &i in &keep[r] {
+                    lo = lo.min(pos[i as usize]);
+                    hi = hi.max(pos[i as usize]);
+                }
+                (lo, hi)
+            })
+            .into_iter()
+            .fold(
+                (Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY)),
+                |(lo, hi), (a, b)| (lo.min(a), hi.max(b)),
+            )
+        };
         for g in &ghosts {
             lo = lo.min(g.2);
             hi = hi.max(g.2);
@@ -243,10 +262,15 @@ impl NeighbourList {
         // 4. Reorder reals by cell.
         let order: Vec<u32> = if self.reorder && self.builds % self.reorder_every.max(1) as u64 == 0
         {
-            let cells: Vec<u32> = keep
-                .iter()
-                .map(|&i| grid.cell_of(p.pos[i as usize]))
-                .collect();
+            let mut cells = vec![0u32; keep.len()];
+            {
+                let (pos, keep) = (&p.pos, &keep);
+                par::map_chunks1(&mut cells, WRAP_CHUNK, |start, cs| {
+                    for (c, &i) in cs.iter_mut().zip(&keep[start..]) {
+                        *c = grid.cell_of(pos[i as usize]);
+                    }
+                });
+            }
             counting_sort(&cells, grid.cells)
                 .0
                 .into_iter()
@@ -263,11 +287,17 @@ impl NeighbourList {
             order.len() == n_old && order.iter().enumerate().all(|(k, &o)| k as u32 == o);
         if !identity {
             p.permute_with(&order, &mut self.scratch.permute);
-            let ws: Vec<WallContactList> = order
-                .iter()
-                .map(|&o| std::mem::take(&mut wall_state[o as usize]))
-                .collect();
-            *wall_state = ws;
+            if walls.is_empty() {
+                // No walls, no wall contacts (the gather clears them): nothing to move.
+                debug_assert!(wall_state.iter().all(|w| w.is_empty()));
+                wall_state.truncate(order.len());
+            } else {
+                let ws: Vec<WallContactList> = order
+                    .iter()
+                    .map(|&o| std::mem::take(&mut wall_state[o as usize]))
+                    .collect();
+                *wall_state = ws;
+            }
         }
         let n = p.len();
         // 5. Old contacts with history, re-keyed to new indices and orientation.
@@ -336,40 +366,75 @@ impl NeighbourList {
         // Counting sort: the ends of the cells' runs, then the entries placed from the
         // back, which leaves `cell_start` at the starts (the order within a cell does not
         // matter: each particle sorts its candidates).
+        // Counting sort: each cell's count at the next cell's slot, whose prefix sums are
+        // then the cells' starts; the entries are placed in SCATTER_RANGES ranges of cells of
+        // about equal numbers of entries, each range its own contiguous part of `entries`
+        // (every range reads all keys and places its own, in ascending order within a cell:
+        // the same order on any number of threads).
+        let nc = sgrid.cells;
         let cell_start = &mut scratch.cell_start;
-        cell_start.clear();
-        cell_start.resize(sgrid.cells + 1, 0);
+        cell_start.resize(nc + 1, 0);
+        par::map_chunks1(cell_start, SCAN_CHUNK, |_, c| c.fill(0));
         for &c in &scratch.cells {
-            cell_start[c as usize] += 1;
+            cell_start[c as usize + 1] += 1;
         }
-        let mut acc = 0;
-        for s in cell_start.iter_mut() {
-            acc += *s;
-            *s = acc;
-        }
-        scratch.entries.clear();
+        par::inclusive_scan(cell_start, SCAN_CHUNK);
         scratch.entries.resize(n_entries, Entry::default());
-        for k in (0..n_entries).rev() {
-            let c = scratch.cells[k] as usize;
-            let e = if k < n {
-                Entry {
-                    x: p.pos[k],
-                    r: p.radius[k],
-                    real: k as u32,
-                    img: 0,
+        scratch.next.resize(nc, 0);
+        scratch.next.copy_from_slice(&cell_start[..nc]);
+        {
+            let bounds: Vec<usize> = (0..=SCATTER_RANGES)
+                .map(|r| {
+                    if r == SCATTER_RANGES {
+                        nc
+                    } else {
+                        cell_start[..nc]
+                            .partition_point(|&s| (s as usize) * SCATTER_RANGES < r * n_entries)
+                    }
+                })
+                .collect();
+            let mut tasks = Vec::with_capacity(SCATTER_RANGES);
+            let (mut ent, mut next): (&mut [Entry], &mut [u32]) =
+                (&mut scratch.entries, &mut scratch.next);
+            for r in 0..SCATTER_RANGES {
+                let (c0, c1) = (bounds[r], bounds[r + 1].max(bounds[r]));
+                let len = (cell_start[c1] - cell_start[c0]) as usize;
+                let (e_here, e_rest) = std::mem::take(&mut ent).split_at_mut(len);
+                let (n_here, n_rest) = std::mem::take(&mut next).split_at_mut(c1 - c0);
+                tasks.push((c0, c1, cell_start[c0], e_here, n_here));
+                ent = e_rest;
+                next = n_rest;
+            }
+            let (cells, pos, rad, ghosts, new_of_old) =
+                (&scratch.cells, &p.pos, &p.radius, &ghosts, &new_of_old);
+            par::map_items(tasks, |_, (c0, c1, base, ents, next)| {
+                for (k, &c) in cells.iter().enumerate() {
+                    let c = c as usize;
+                    if c < c0 || c >= c1 {
+                        continue;
+                    }
+                    let e = if k < n {
+                        Entry {
+                            x: pos[k],
+                            r: rad[k],
+                            real: k as u32,
+                            img: 0,
+                        }
+                    } else {
+                        let g = &ghosts[k - n];
+                        let real = new_of_old[g.0 as usize];
+                        Entry {
+                            x: g.2,
+                            r: rad[real as usize],
+                            real,
+                            img: g.1,
+                        }
+                    };
+                    let slot = &mut next[c - c0];
+                    ents[(*slot - base) as usize] = e;
+                    *slot += 1;
                 }
-            } else {
-                let g = &ghosts[k - n];
-                let real = new_of_old[g.0 as usize];
-                Entry {
-                    x: g.2,
-                    r: p.radius[real as usize],
-                    real,
-                    img: g.1,
-                }
-            };
-            cell_start[c] -= 1;
-            scratch.entries[cell_start[c] as usize] = e;
+            });
         }
         let entries = &scratch.entries;
         let cell_start = &scratch.cell_start;
@@ -500,7 +565,10 @@ impl NeighbourList {
                 self.mesh.start[i + 1] = self.mesh.tri.len() as u32;
             }
         }
-        self.x_ref = p.pos.clone();
+        self.x_ref.resize(p.len(), Vec3::ZERO);
+        par::map_chunks1(&mut self.x_ref, WRAP_CHUNK, |start, x| {
+            x.copy_from_slice(&p.pos[start..start + x.len()]);
+        });
         self.t_ref = t;
         self.builds += 1;
         Ok(RebuildReport {
@@ -611,6 +679,7 @@ struct SearchScratch {
     permute: crate::particles::PermuteScratch,
     cells: Vec<u32>,
     cell_start: Vec<u32>,
+    next: Vec<u32>,
     entries: Vec<Entry>,
 }
 
