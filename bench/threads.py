@@ -9,6 +9,11 @@ shared machine hits all of them alike. Prints, per binary, the median and the be
 particle-steps per second on one and two threads, and the speed-up from the medians and
 from the bests (on a shared virtual machine the bests are the less disturbed figures),
 with the medians of the stage seconds on two threads.
+
+With --pair, each round also runs two one-thread benches of the first binary at the same
+time, as separate processes: their summed speed over one alone is what the machine's two
+cores give this workload without any sharing of data between threads, a ceiling for the
+speed-up of one process on two threads.
 """
 import argparse
 import json
@@ -24,10 +29,24 @@ def main():
     ap.add_argument("--particles", type=int, default=20000)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--pair", action="store_true")
     ap.add_argument("bins", nargs="+")
     a = ap.parse_args()
     runs = {b: {1: [], 2: [], "stages1": [], "stages2": []} for b in a.bins}
+    pair = []
+    cmd1 = lambda b: [b, "bench", "--case", a.case, "--particles", str(a.particles),
+                      "--steps", str(a.steps), "--threads", "1", "--json"]
     for r in range(a.rounds):
+        if a.pair:
+            procs = [subprocess.Popen(cmd1(a.bins[0]), stdout=subprocess.PIPE, text=True)
+                     for _ in range(2)]
+            speeds = [json.loads(p.communicate()[0])["runs"][0]["particle_steps_per_second"]
+                      for p in procs]
+            alone = json.loads(subprocess.run(cmd1(a.bins[0]), check=True, capture_output=True,
+                                              text=True).stdout)["runs"][0]["particle_steps_per_second"]
+            pair.append((speeds, alone))
+            print(f"round {r + 1} pair: {speeds[0]:.3e} + {speeds[1]:.3e} together, "
+                  f"{alone:.3e} alone", file=sys.stderr)
         for b in a.bins:
             out = subprocess.run(
                 [b, "bench", "--case", a.case, "--particles", str(a.particles),
@@ -53,6 +72,11 @@ def main():
         print(f"| {b} | {m1:.3e} ({max(one):.3e}) | {m2:.3e} ({max(two):.3e}) | "
               f"{m2 / m1:.2f}× ({max(two) / max(one):.2f}×) | "
               f"{st['neighbour_s']:.3f} / {st['contacts_s']:.3f} / {st['integration_s']:.3f} |")
+    if pair:
+        ratios = [sum(sp) / alone for sp, alone in pair]
+        print(f"\ntwo one-thread processes of {a.bins[0]} at once: summed speed / one alone = "
+              + ", ".join(f"{x:.2f}×" for x in ratios)
+              + f" (median {statistics.median(ratios):.2f}×)")
 
 
 if __name__ == "__main__":

@@ -191,8 +191,9 @@ const AWAKE_IDLE_BEFORE_SLEEP: std::time::Duration = std::time::Duration::from_m
 /// cost more than the second thread saved. MPI codes do the same: their ranks busy-poll.
 ///
 /// Results are unchanged (the loops' chunks do not depend on which thread runs them). On a
-/// pool of one thread, or outside a pool, this is `f()`. A polling thread that finds no
-/// work for 2 ms sleeps 0.2 ms between polls until work comes again.
+/// pool of one thread, or outside a pool, this is `f()`. A polling thread without work
+/// yields the core to any other runnable thread between polls, and after 2 ms without work
+/// it sleeps 0.2 ms between polls until work comes again.
 pub fn keep_awake<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(feature = "parallel")]
     {
@@ -246,7 +247,9 @@ fn poll_for_work(stop: &std::sync::atomic::AtomicBool, owner: usize) {
                 if t.elapsed() > AWAKE_IDLE_BEFORE_SLEEP {
                     std::thread::sleep(Duration::from_micros(200));
                 } else {
-                    std::hint::spin_loop();
+                    // Runnable, so the core does not halt, but giving way to any other
+                    // thread that wants it (another job's pool on the same cores).
+                    std::thread::yield_now();
                 }
             }
             None => return,
