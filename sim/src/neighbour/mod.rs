@@ -363,9 +363,6 @@ impl NeighbourList {
                 }
             });
         }
-        // Counting sort: the ends of the cells' runs, then the entries placed from the
-        // back, which leaves `cell_start` at the starts (the order within a cell does not
-        // matter: each particle sorts its candidates).
         // Counting sort: each cell's count at the next cell's slot, whose prefix sums are
         // then the cells' starts; the entries are placed in SCATTER_RANGES ranges of cells of
         // about equal numbers of entries, each range its own contiguous part of `entries`
