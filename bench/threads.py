@@ -34,24 +34,23 @@ def main():
     a = ap.parse_args()
     runs = {b: {1: [], 2: [], "stages1": [], "stages2": []} for b in a.bins}
     pair = []
-    cmd1 = lambda b: [b, "bench", "--case", a.case, "--particles", str(a.particles),
-                      "--steps", str(a.steps), "--threads", "1", "--json"]
+    def cmd(b, threads):
+        return [b, "bench", "--case", a.case, "--particles", str(a.particles),
+                "--steps", str(a.steps), "--threads", threads, "--json"]
     for r in range(a.rounds):
         if a.pair:
-            procs = [subprocess.Popen(cmd1(a.bins[0]), stdout=subprocess.PIPE, text=True)
+            procs = [subprocess.Popen(cmd(a.bins[0], "1"), stdout=subprocess.PIPE, text=True)
                      for _ in range(2)]
             speeds = [json.loads(p.communicate()[0])["runs"][0]["particle_steps_per_second"]
                       for p in procs]
-            alone = json.loads(subprocess.run(cmd1(a.bins[0]), check=True, capture_output=True,
+            alone = json.loads(subprocess.run(cmd(a.bins[0], "1"), check=True, capture_output=True,
                                               text=True).stdout)["runs"][0]["particle_steps_per_second"]
             pair.append((speeds, alone))
             print(f"round {r + 1} pair: {speeds[0]:.3e} + {speeds[1]:.3e} together, "
                   f"{alone:.3e} alone", file=sys.stderr)
         for b in a.bins:
-            out = subprocess.run(
-                [b, "bench", "--case", a.case, "--particles", str(a.particles),
-                 "--steps", str(a.steps), "--threads", "1,2", "--json"],
-                check=True, capture_output=True, text=True).stdout
+            out = subprocess.run(cmd(b, "1,2"), check=True, capture_output=True,
+                                 text=True).stdout
             d = json.loads(out)
             for run in d["runs"]:
                 t = run["threads"]
