@@ -363,42 +363,48 @@ impl NeighbourList {
                 }
             });
         }
-        // Counting sort: each cell's count at the next cell's slot, whose prefix sums are
-        // then the cells' starts; the entries are placed in SCATTER_RANGES ranges of cells of
-        // about equal numbers of entries, each range its own contiguous part of `entries`
-        // (every range reads all keys and places its own, in ascending order within a cell:
-        // the same order on any number of threads).
+        // Counting sort: each cell's count two slots on, whose prefix sums put each cell's
+        // start one slot on; those are the cursors the entries are placed at, which leaves
+        // each cell's start at its own slot (`cell_start[c]`, `cell_start[nc]` the total).
+        // The entries are placed in SCATTER_RANGES ranges of cells of about equal numbers of
+        // entries, each range its own contiguous part of `entries` (every range reads all
+        // keys and places its own, in ascending order within a cell: the same order on any
+        // number of threads).
         let nc = sgrid.cells;
         let cell_start = &mut scratch.cell_start;
-        cell_start.resize(nc + 1, 0);
+        cell_start.resize(nc + 2, 0);
         par::map_chunks1(cell_start, SCAN_CHUNK, |_, c| c.fill(0));
         for &c in &scratch.cells {
-            cell_start[c as usize + 1] += 1;
+            cell_start[c as usize + 2] += 1;
         }
         par::inclusive_scan(cell_start, SCAN_CHUNK);
         scratch.entries.resize(n_entries, Entry::default());
-        scratch.next.resize(nc, 0);
-        scratch.next.copy_from_slice(&cell_start[..nc]);
         {
+            // Before the placing, cell c starts at cell_start[c + 1].
+            let starts = &cell_start[1..];
             let bounds: Vec<usize> = (0..=SCATTER_RANGES)
                 .map(|r| {
                     if r == SCATTER_RANGES {
                         nc
                     } else {
-                        cell_start[..nc]
+                        starts[..nc]
                             .partition_point(|&s| (s as usize) * SCATTER_RANGES < r * n_entries)
                     }
                 })
                 .collect();
+            let spans: Vec<(usize, usize, u32, usize)> = (0..SCATTER_RANGES)
+                .map(|r| {
+                    let (c0, c1) = (bounds[r], bounds[r + 1].max(bounds[r]));
+                    (c0, c1, starts[c0], (starts[c1] - starts[c0]) as usize)
+                })
+                .collect();
             let mut tasks = Vec::with_capacity(SCATTER_RANGES);
             let (mut ent, mut next): (&mut [Entry], &mut [u32]) =
-                (&mut scratch.entries, &mut scratch.next);
-            for r in 0..SCATTER_RANGES {
-                let (c0, c1) = (bounds[r], bounds[r + 1].max(bounds[r]));
-                let len = (cell_start[c1] - cell_start[c0]) as usize;
+                (&mut scratch.entries, &mut cell_start[1..=nc]);
+            for &(c0, c1, base, len) in &spans {
                 let (e_here, e_rest) = std::mem::take(&mut ent).split_at_mut(len);
                 let (n_here, n_rest) = std::mem::take(&mut next).split_at_mut(c1 - c0);
-                tasks.push((c0, c1, cell_start[c0], e_here, n_here));
+                tasks.push((c0, c1, base, e_here, n_here));
                 ent = e_rest;
                 next = n_rest;
             }
@@ -676,7 +682,6 @@ struct SearchScratch {
     permute: crate::particles::PermuteScratch,
     cells: Vec<u32>,
     cell_start: Vec<u32>,
-    next: Vec<u32>,
     entries: Vec<Entry>,
 }
 
