@@ -382,6 +382,7 @@ impl NeighbourList {
         {
             // Before the placing, cell c starts at cell_start[c + 1].
             let starts = &cell_start[1..];
+            // Non-decreasing: the starts are sorted and the thresholds grow; the last is nc.
             let bounds: Vec<usize> = (0..=SCATTER_RANGES)
                 .map(|r| {
                     if r == SCATTER_RANGES {
@@ -394,7 +395,7 @@ impl NeighbourList {
                 .collect();
             let spans: Vec<(usize, usize, u32, usize)> = (0..SCATTER_RANGES)
                 .map(|r| {
-                    let (c0, c1) = (bounds[r], bounds[r + 1].max(bounds[r]));
+                    let (c0, c1) = (bounds[r], bounds[r + 1]);
                     (c0, c1, starts[c0], (starts[c1] - starts[c0]) as usize)
                 })
                 .collect();
