@@ -8,6 +8,7 @@
 
 use sealdem_sim::measure::seal::{Sample, SealObserver};
 use sealdem_sim::scene::seal::build::build;
+use sealdem_sim::scene::seal::design::SheathSurface;
 use sealdem_sim::scene::seal::presets::preset;
 
 const DURATION_S: f64 = 0.03;
@@ -23,6 +24,7 @@ struct Outcome {
 fn run(name: &str) -> Outcome {
     let mut d = preset(name).expect("preset exists");
     d.run.duration_s = DURATION_S;
+    let has_ribs = !matches!(d.sheath.surface, SheathSurface::Smooth);
     let mut scene = build(&d).expect("builds");
     let dt = scene.world.settings.dt;
     let total = (d.run.duration_s / dt).ceil() as u64;
@@ -39,6 +41,14 @@ fn run(name: &str) -> Outcome {
         if step.is_multiple_of(every) || step == total {
             let s = obs.sample(&scene.world);
             assert!(s.balance_closes(), "{name}: count does not close: {s:?}");
+            assert_eq!(
+                s.seal_in_grooves + s.seal_in_clearance + s.seal_in_texture,
+                s.in_seal,
+                "{name}: the radial bands do not sum to the sealed section: {s:?}"
+            );
+            if !has_ribs {
+                assert_eq!(s.seal_in_grooves, 0, "{name}: grooves without ribs: {s:?}");
+            }
             samples.push(s);
         }
     }

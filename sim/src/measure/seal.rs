@@ -10,7 +10,9 @@
 //! - axial resistance: the axial force of the grains on the sheath, averaged likewise;
 //! - the mass balance in particle counts: fed = in gap + leaked + discharged + in feed
 //!   (+ crushed, when the run crushes pinched grains: `run.crush_grains`);
-//! - velocity maps of the grains in the gap: unrolled (θ, z) and projected (r, z).
+//! - velocity maps of the grains in the gap: unrolled (θ, z) and projected (r, z);
+//! - the sealed section's grains in three radial bands (below the rib tops, between them
+//!   and the bore, in the bit's texture) with each band's mean axial velocity.
 
 use serde::Serialize;
 
@@ -47,15 +49,26 @@ pub struct Sample {
     pub feed_pressure_pa: f64,
     /// Grains removed as crushed so far (`run.crush_grains`; 0 without), in the sector.
     pub crushed: u64,
+    /// The sealed section's grains by where their centres are, with their mean axial
+    /// velocity relative to the sheath (m/s, 0 when there are none): below the rib tops
+    /// (in the grooves), between the rib tops (or a smooth sheath) and the bit's bore (the
+    /// clearance), and beyond the bore (in the bit's keyways or knurl). The three counts
+    /// sum to `in_seal`.
+    pub seal_in_grooves: u64,
+    pub seal_grooves_vz: f64,
+    pub seal_in_clearance: u64,
+    pub seal_clearance_vz: f64,
+    pub seal_in_texture: u64,
+    pub seal_texture_vz: f64,
 }
 
 impl Sample {
     /// Header of `series.csv` (spec §3: the first five columns are fixed).
-    pub const CSV_HEADER: &'static str = "t_s,leakage_g,gap_mass_g,torque_Nm,axial_force_N,discharge_g,fed,in_gap,leaked,discharged,in_feed,gap_mean_vz_m_s,gap_mean_vtheta_m_s,feed_pressure_pa,in_seal,seal_mean_vz_m_s,seal_mean_vtheta_m_s,crushed";
+    pub const CSV_HEADER: &'static str = "t_s,leakage_g,gap_mass_g,torque_Nm,axial_force_N,discharge_g,fed,in_gap,leaked,discharged,in_feed,gap_mean_vz_m_s,gap_mean_vtheta_m_s,feed_pressure_pa,in_seal,seal_mean_vz_m_s,seal_mean_vtheta_m_s,crushed,seal_in_grooves,seal_grooves_vz_m_s,seal_in_clearance,seal_clearance_vz_m_s,seal_in_texture,seal_texture_vz_m_s";
 
     pub fn csv_row(&self) -> String {
         format!(
-            "{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{},{},{},{:.6e},{:.6e},{:.6e},{},{:.6e},{:.6e},{}",
+            "{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{},{},{},{:.6e},{:.6e},{:.6e},{},{:.6e},{:.6e},{},{},{:.6e},{},{:.6e},{},{:.6e}",
             self.t_s,
             self.leakage_g,
             self.gap_mass_g,
@@ -73,7 +86,13 @@ impl Sample {
             self.in_seal,
             self.seal_mean_vz,
             self.seal_mean_vtheta,
-            self.crushed
+            self.crushed,
+            self.seal_in_grooves,
+            self.seal_grooves_vz,
+            self.seal_in_clearance,
+            self.seal_clearance_vz,
+            self.seal_in_texture,
+            self.seal_texture_vz,
         )
     }
 
@@ -81,6 +100,11 @@ impl Sample {
     pub fn balance_closes(&self) -> bool {
         self.fed == self.in_gap + self.leaked + self.discharged + self.in_feed + self.crushed
     }
+}
+
+/// A sum over `n` grains divided by `n`, 0 when there are none.
+fn mean(sum: f64, n: u64) -> f64 {
+    if n > 0 { sum / n as f64 } else { 0.0 }
 }
 
 /// One cell of a velocity map.
@@ -164,6 +188,10 @@ pub struct SealObserver {
     piston_wall: usize,
     /// Bottom of the sealed section (top of the entrance slot), sheath frame.
     z_spiral: f64,
+    /// The radii that bound the sealed section's bands: the rib tops (or a smooth
+    /// sheath's surface) and the bit's bore.
+    rib_radius: f64,
+    bit_radius: f64,
     piston_area: f64,
     ring_torque: f64,
     /// Sign that makes the drive torque positive when it resists the bit's rotation.
@@ -210,6 +238,8 @@ impl SealObserver {
             sectors: l.sectors as f64,
             z_top: l.z_top,
             z_spiral: l.z_spiral,
+            rib_radius: l.rib_radius,
+            bit_radius: l.bit_radius,
             frame_wall: scene.frame_wall,
             leaked_count: 0,
             leaked_mass: 0.0,
@@ -301,6 +331,8 @@ impl SealObserver {
         let mut svz = 0.0;
         let mut svt = 0.0;
         let (mut in_seal, mut seal_vz, mut seal_vt) = (0u64, 0.0, 0.0);
+        let mut band_n = [0u64; 3];
+        let mut band_vz = [0.0f64; 3];
         for i in 0..p.len() {
             // Grains leaked or discharged in the last step are already counted as such;
             // they leave the particle set at the next step.
@@ -331,6 +363,15 @@ impl SealObserver {
                     in_seal += 1;
                     seal_vz += v.z;
                     seal_vt += vt;
+                    let band = if rho < self.rib_radius {
+                        0
+                    } else if rho < self.bit_radius {
+                        1
+                    } else {
+                        2
+                    };
+                    band_n[band] += 1;
+                    band_vz[band] += v.z;
                 }
                 let phi = x.y.atan2(x.x).rem_euclid(std::f64::consts::TAU);
                 self.theta_z.add(phi, x.z, vt, v.z);
@@ -367,6 +408,12 @@ impl SealObserver {
             } else {
                 0.0
             },
+            seal_in_grooves: band_n[0],
+            seal_grooves_vz: mean(band_vz[0], band_n[0]),
+            seal_in_clearance: band_n[1],
+            seal_clearance_vz: mean(band_vz[1], band_n[1]),
+            seal_in_texture: band_n[2],
+            seal_texture_vz: mean(band_vz[2], band_n[2]),
         };
         self.torque_acc = 0.0;
         self.axial_acc = 0.0;
