@@ -667,6 +667,32 @@ fn compare_tables_and_charts_two_jobs() {
         vz_row.contains(&format!("| {vz:.4e} |")),
         "{vz_row} (want {vz:.4e})"
     );
+    // The radial bands over the same stretch: their shares sum to the sealed section's
+    // grain-samples, and the grooves' row is job a's own grain-weighted mean.
+    let band_n: Vec<f64> = ["grooves", "clearance", "texture"]
+        .iter()
+        .map(|b| rows.iter().map(|r| r[col(&format!("seal_in_{b}"))]).sum())
+        .collect();
+    assert_eq!(
+        band_n.iter().sum::<f64>(),
+        w,
+        "the bands do not sum to in_seal"
+    );
+    assert!(
+        band_n[0] > 0.0,
+        "job a's prefill left no grain in its grooves"
+    );
+    let g_vz = rows
+        .iter()
+        .map(|r| r[col("seal_in_grooves")] * r[col("seal_grooves_vz_m_s")])
+        .sum::<f64>()
+        / band_n[0];
+    let g_row = line("from: sealed section, below the rib tops (grooves)");
+    assert!(
+        g_row.contains(&format!("| {:.1} %, {g_vz:.4e} |", 100.0 * band_n[0] / w)),
+        "{g_row} (want {:.1} %, {g_vz:.4e})",
+        100.0 * band_n[0] / w
+    );
     let out = Command::new(bin())
         .arg("compare")
         .args(&jobs)

@@ -91,6 +91,29 @@ impl Job {
         Ok(analytic::second_half_slope(t, &y))
     }
 
+    /// The sealed section's grains by radial band (series columns `seal_in_grooves` …, in
+    /// the order of `BANDS`) over the samples from index `first` on: each band's share of
+    /// the grain-samples and its count-weighted mean axial velocity relative to the sheath
+    /// (m/s). `None` for a series written before the bands were measured.
+    pub fn bands(&self, first: usize) -> Option<[(f64, f64); 3]> {
+        let mut n = [0.0f64; 3];
+        let mut s = [0.0f64; 3];
+        for (b, (name, _)) in BANDS.iter().enumerate() {
+            let count = self.column(&format!("seal_in_{name}")).ok()?;
+            let vz = self.column(&format!("seal_{name}_vz_m_s")).ok()?;
+            for (c, v) in count.iter().zip(vz).skip(first) {
+                n[b] += c;
+                s[b] += c * v;
+            }
+        }
+        let total: f64 = n.iter().sum();
+        Some(std::array::from_fn(|b| {
+            let share = if total > 0.0 { n[b] / total } else { 0.0 };
+            let mean = if n[b] > 0.0 { s[b] / n[b] } else { 0.0 };
+            (share, mean)
+        }))
+    }
+
     /// The sealed section from `from_s` to the end of the run: its grains on the full ring
     /// at the first sample at or after `from_s` and at the last, and their mean axial and
     /// circumferential velocity over those samples (each sample weighted by its grain
@@ -128,6 +151,7 @@ impl Job {
             }
         };
         Ok(Window {
+            bands: self.bands(first),
             t0_s: t[first],
             t1_s: t[last],
             seal_grains: (n[first] * sectors, n[last] * sectors),
@@ -159,6 +183,23 @@ pub struct Window {
     pub seal_mean_vtheta: f64,
     /// Gap mass (full ring) at `t0_s` and `t1_s`.
     pub gap_mass_g: (f64, f64),
+    /// The sealed section by radial band over the stretch (`Job::bands`).
+    pub bands: Option<[(f64, f64); 3]>,
+}
+
+/// The sealed section's radial bands: the series' column stem and the table's label.
+const BANDS: [(&str, &str); 3] = [
+    ("grooves", "below the rib tops (grooves)"),
+    ("clearance", "rib tops or smooth sheath to bore"),
+    ("texture", "in the bit's keyways or knurl"),
+];
+
+/// A band's table cell: its share of the grain-samples and its mean v_z.
+fn band_cell(bands: &Option<[(f64, f64); 3]>, b: usize) -> String {
+    match bands {
+        Some(v) => format!("{:.1} %, {:.4e}", 100.0 * v[b].0, v[b].1),
+        None => "—".into(),
+    }
 }
 
 /// `sealdem analytic`.
@@ -447,6 +488,20 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         .collect::<Result<_, _>>()?;
     table.push_str(&nets.join(" | "));
     table.push_str(" |\n");
+    let bands: Vec<Option<[(f64, f64); 3]>> = jobs.iter().map(|j| j.bands(0)).collect();
+    for (b, (_, label)) in BANDS.iter().enumerate() {
+        table.push_str(&format!(
+            "| sealed section, {label}: share of grain-samples, mean v_z (m/s) | "
+        ));
+        table.push_str(
+            &bands
+                .iter()
+                .map(|v| band_cell(v, b))
+                .collect::<Vec<_>>()
+                .join(" | "),
+        );
+        table.push_str(" |\n");
+    }
     if let Some(from) = from_s {
         if !(from.is_finite() && from >= 0.0) {
             bail!("--from-s must be a time ≥ 0 s (got {from})");
@@ -484,6 +539,12 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         row("from: gap mass (g, first → last)", &|w| {
             format!("{:.4e} → {:.4e}", w.gap_mass_g.0, w.gap_mass_g.1)
         });
+        for (b, (_, label)) in BANDS.iter().enumerate() {
+            row(
+                &format!("from: sealed section, {label}: share, mean v_z (m/s)"),
+                &|w| band_cell(&w.bands, b),
+            );
+        }
     }
     print!("{table}");
     if let Some(dir) = out {
