@@ -468,7 +468,11 @@ async fn series(
     let samples = state.store.samples(&id, None)?;
     match q.format.as_deref() {
         Some("csv") => {
-            let mut text = String::from(Sample::CSV_HEADER);
+            // Rows stored by an earlier version have fewer (leading) columns.
+            let fields = samples
+                .first()
+                .map_or(usize::MAX, |s| s.csv.split(',').count());
+            let mut text = String::from(Sample::csv_header_for(fields));
             text.push('\n');
             for s in &samples {
                 text.push_str(&s.csv);

@@ -96,6 +96,20 @@ impl Sample {
         )
     }
 
+    /// The header for rows of `fields` columns: the first `fields` of [`Self::CSV_HEADER`].
+    /// Columns are only ever appended, so a row stored by an earlier version (fewer
+    /// columns) keeps a header that matches it. The whole header for `fields` at or past
+    /// its length.
+    pub fn csv_header_for(fields: usize) -> &'static str {
+        match Self::CSV_HEADER
+            .match_indices(',')
+            .nth(fields.saturating_sub(1))
+        {
+            Some((cut, _)) if fields > 0 => &Self::CSV_HEADER[..cut],
+            _ => Self::CSV_HEADER,
+        }
+    }
+
     /// True when the counts close: fed = in gap + leaked + discharged + in feed + crushed.
     pub fn balance_closes(&self) -> bool {
         self.fed == self.in_gap + self.leaked + self.discharged + self.in_feed + self.crushed
@@ -430,5 +444,23 @@ impl SealObserver {
     /// Velocity map projected onto (r in mm, z): mean radial and axial speed.
     pub fn r_z_map(&self) -> Vec<MapCell> {
         self.r_z.cells(1e3)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Sample;
+
+    #[test]
+    fn header_matches_rows_of_any_version() {
+        let row = Sample::default().csv_row();
+        let n = row.split(',').count();
+        assert_eq!(Sample::CSV_HEADER.split(',').count(), n);
+        assert_eq!(Sample::csv_header_for(n), Sample::CSV_HEADER);
+        assert_eq!(Sample::csv_header_for(n + 3), Sample::CSV_HEADER);
+        // A row of 18 columns (before the radial bands): the header ends at `crushed`.
+        assert!(Sample::csv_header_for(18).ends_with(",seal_mean_vtheta_m_s,crushed"));
+        assert_eq!(Sample::csv_header_for(18).split(',').count(), 18);
+        assert_eq!(Sample::csv_header_for(1), "t_s");
     }
 }
