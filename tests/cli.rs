@@ -637,6 +637,23 @@ fn compare_tables_and_charts_two_jobs() {
         serde_json::from_str(&std::fs::read_to_string(jobs[0].join("summary.json")).unwrap())
             .unwrap();
     let sectors = summary["sectors"].as_f64().unwrap();
+    // The summary's radial bands split its sealed-section mean: shares that sum to one,
+    // and share-weighted band means that give `seal_mean_vz_m_s` back.
+    let band = |b: &str, k: &str| summary[format!("seal_{b}_{k}")].as_f64().unwrap();
+    let shares: f64 = ["grooves", "clearance", "texture"]
+        .iter()
+        .map(|b| band(b, "share"))
+        .sum();
+    assert!((shares - 1.0).abs() < 1e-12, "band shares sum to {shares}");
+    let split: f64 = ["grooves", "clearance", "texture"]
+        .iter()
+        .map(|b| band(b, "share") * band(b, "mean_vz_m_s"))
+        .sum();
+    let whole = summary["seal_mean_vz_m_s"].as_f64().unwrap();
+    assert!(
+        (split - whole).abs() <= 1e-9 * whole.abs().max(1e-12),
+        "bands give {split}, the summary {whole}"
+    );
     let (n0, n1) = (
         rows[0][col("in_seal")] * sectors,
         rows[rows.len() - 1][col("in_seal")] * sectors,

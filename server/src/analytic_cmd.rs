@@ -488,7 +488,8 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         .collect::<Result<_, _>>()?;
     table.push_str(&nets.join(" | "));
     table.push_str(" |\n");
-    let bands: Vec<Option<[(f64, f64); 3]>> = jobs.iter().map(|j| j.bands(0)).collect();
+    // From the second sample on, as the summary's run means (the first has no velocities).
+    let bands: Vec<Option<[(f64, f64); 3]>> = jobs.iter().map(|j| j.bands(1)).collect();
     for (b, (_, label)) in BANDS.iter().enumerate() {
         table.push_str(&format!(
             "| sealed section, {label}: share of grain-samples, mean v_z (m/s) | "

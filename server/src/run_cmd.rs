@@ -247,6 +247,13 @@ pub fn run_scene(
         m.insert("gap_mean_vtheta_m_s".into(), json!(stats.mean_vtheta));
         m.insert("seal_mean_vz_m_s".into(), json!(stats.seal_mean_vz));
         m.insert("seal_mean_vtheta_m_s".into(), json!(stats.seal_mean_vtheta));
+        for (name, (share, vz)) in ["grooves", "clearance", "texture"]
+            .iter()
+            .zip(stats.seal_bands)
+        {
+            m.insert(format!("seal_{name}_share"), json!(share));
+            m.insert(format!("seal_{name}_mean_vz_m_s"), json!(vz));
+        }
         std::fs::rename(&series_part, out.join("series.csv"))?;
         write_map(
             &out.join("velocity_theta_z.csv"),
@@ -320,6 +327,9 @@ pub struct SeriesStats {
     /// number of grains there (a sample with no grain in the section counts for nothing).
     pub seal_mean_vz: f64,
     pub seal_mean_vtheta: f64,
+    /// The sealed section's radial bands (grooves, clearance, texture): each band's share
+    /// of the grain-samples and its grain-weighted mean v_z relative to the sheath.
+    pub seal_bands: [(f64, f64); 3],
 }
 
 impl SeriesStats {
@@ -363,6 +373,30 @@ impl SeriesStats {
             mean_vtheta: mean(&|x| x.gap_mean_vtheta),
             seal_mean_vz: weighted(&|x| x.seal_mean_vz),
             seal_mean_vtheta: weighted(&|x| x.seal_mean_vtheta),
+            seal_bands: {
+                let bands = [
+                    (
+                        &(|x: &Sample| x.seal_in_grooves) as &dyn Fn(&Sample) -> u64,
+                        &(|x: &Sample| x.seal_grooves_vz) as &dyn Fn(&Sample) -> f64,
+                    ),
+                    (&|x: &Sample| x.seal_in_clearance, &|x: &Sample| {
+                        x.seal_clearance_vz
+                    }),
+                    (&|x: &Sample| x.seal_in_texture, &|x: &Sample| {
+                        x.seal_texture_vz
+                    }),
+                ];
+                bands.map(|(n, vz)| {
+                    let m: f64 = body.iter().map(|x| n(x) as f64).sum();
+                    let share = if count > 0.0 { m / count } else { 0.0 };
+                    let mean = if m > 0.0 {
+                        body.iter().map(|x| n(x) as f64 * vz(x)).sum::<f64>() / m
+                    } else {
+                        0.0
+                    };
+                    (share, mean)
+                })
+            },
         }
     }
 }
