@@ -374,27 +374,17 @@ impl SeriesStats {
             seal_mean_vz: weighted(&|x| x.seal_mean_vz),
             seal_mean_vtheta: weighted(&|x| x.seal_mean_vtheta),
             seal_bands: {
-                let bands = [
-                    (
-                        &(|x: &Sample| x.seal_in_grooves) as &dyn Fn(&Sample) -> u64,
-                        &(|x: &Sample| x.seal_grooves_vz) as &dyn Fn(&Sample) -> f64,
-                    ),
-                    (&|x: &Sample| x.seal_in_clearance, &|x: &Sample| {
-                        x.seal_clearance_vz
-                    }),
-                    (&|x: &Sample| x.seal_in_texture, &|x: &Sample| {
-                        x.seal_texture_vz
-                    }),
-                ];
-                bands.map(|(n, vz)| {
-                    let m: f64 = body.iter().map(|x| n(x) as f64).sum();
+                // Per band: Σ grains and Σ grains × mean v_z over the samples.
+                let mut sums = [(0.0f64, 0.0f64); 3];
+                for x in &body {
+                    for (acc, (n, vz)) in sums.iter_mut().zip(x.seal_bands()) {
+                        acc.0 += n as f64;
+                        acc.1 += n as f64 * vz;
+                    }
+                }
+                sums.map(|(m, svz)| {
                     let share = if count > 0.0 { m / count } else { 0.0 };
-                    let mean = if m > 0.0 {
-                        body.iter().map(|x| n(x) as f64 * vz(x)).sum::<f64>() / m
-                    } else {
-                        0.0
-                    };
-                    (share, mean)
+                    (share, if m > 0.0 { svz / m } else { 0.0 })
                 })
             },
         }

@@ -110,6 +110,16 @@ impl Sample {
         }
     }
 
+    /// The sealed section's bands (grooves, clearance, texture): each one's grains and
+    /// mean axial velocity relative to the sheath, m/s.
+    pub fn seal_bands(&self) -> [(u64, f64); 3] {
+        [
+            (self.seal_in_grooves, self.seal_grooves_vz),
+            (self.seal_in_clearance, self.seal_clearance_vz),
+            (self.seal_in_texture, self.seal_texture_vz),
+        ]
+    }
+
     /// True when the counts close: fed = in gap + leaked + discharged + in feed + crushed.
     pub fn balance_closes(&self) -> bool {
         self.fed == self.in_gap + self.leaked + self.discharged + self.in_feed + self.crushed
