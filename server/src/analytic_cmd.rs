@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
+use sealdem_sim::measure::seal::Sample;
 use sealdem_sim::scene::seal::Design;
 use sealdem_sim::scene::seal::analytic::{self, Calibration, CalibrationRun};
 use sealdem_sim::verify::{Curve, Series};
@@ -92,13 +93,13 @@ impl Job {
     }
 
     /// The sealed section's grains by radial band (series columns `seal_in_grooves` …, in
-    /// the order of `BANDS`) over the samples from index `first` on: each band's share of
+    /// the order of `Sample::SEAL_BANDS`) over the samples from index `first` on: each band's share of
     /// the grain-samples and its count-weighted mean axial velocity relative to the sheath
     /// (m/s). `None` for a series written before the bands were measured.
     pub fn bands(&self, first: usize) -> Option<[(f64, f64); 3]> {
         let mut n = [0.0f64; 3];
         let mut s = [0.0f64; 3];
-        for (b, (name, _)) in BANDS.iter().enumerate() {
+        for (b, name) in Sample::SEAL_BANDS.iter().enumerate() {
             let count = self.column(&format!("seal_in_{name}")).ok()?;
             let vz = self.column(&format!("seal_{name}_vz_m_s")).ok()?;
             for (c, v) in count.iter().zip(vz).skip(first) {
@@ -187,11 +188,12 @@ pub struct Window {
     pub bands: Option<[(f64, f64); 3]>,
 }
 
-/// The sealed section's radial bands: the series' column stem and the table's label.
-const BANDS: [(&str, &str); 3] = [
-    ("grooves", "below the rib tops (grooves)"),
-    ("clearance", "rib tops or smooth sheath to bore"),
-    ("texture", "in the bit's keyways or knurl"),
+/// The table's labels of the sealed section's radial bands, in the order of
+/// `Sample::SEAL_BANDS` (the series' column stems).
+const BAND_LABELS: [&str; 3] = [
+    "below the rib tops (grooves)",
+    "rib tops or smooth sheath to bore",
+    "in the bit's keyways or knurl",
 ];
 
 /// A band's table cell: its share of the grain-samples and its mean v_z.
@@ -490,7 +492,7 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
     table.push_str(" |\n");
     // From the second sample on, as the summary's run means (the first has no velocities).
     let bands: Vec<Option<[(f64, f64); 3]>> = jobs.iter().map(|j| j.bands(1)).collect();
-    for (b, (_, label)) in BANDS.iter().enumerate() {
+    for (b, label) in BAND_LABELS.iter().enumerate() {
         table.push_str(&format!(
             "| sealed section, {label}: share of grain-samples, mean v_z (m/s) | "
         ));
@@ -540,7 +542,7 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         row("from: gap mass (g, first → last)", &|w| {
             format!("{:.4e} → {:.4e}", w.gap_mass_g.0, w.gap_mass_g.1)
         });
-        for (b, (_, label)) in BANDS.iter().enumerate() {
+        for (b, label) in BAND_LABELS.iter().enumerate() {
             row(
                 &format!("from: sealed section, {label}: share, mean v_z (m/s)"),
                 &|w| band_cell(&w.bands, b),

@@ -247,10 +247,7 @@ pub fn run_scene(
         m.insert("gap_mean_vtheta_m_s".into(), json!(stats.mean_vtheta));
         m.insert("seal_mean_vz_m_s".into(), json!(stats.seal_mean_vz));
         m.insert("seal_mean_vtheta_m_s".into(), json!(stats.seal_mean_vtheta));
-        for (name, (share, vz)) in ["grooves", "clearance", "texture"]
-            .iter()
-            .zip(stats.seal_bands)
-        {
+        for (name, (share, vz)) in Sample::SEAL_BANDS.iter().zip(stats.seal_bands) {
             m.insert(format!("seal_{name}_share"), json!(share));
             m.insert(format!("seal_{name}_mean_vz_m_s"), json!(vz));
         }

@@ -110,6 +110,10 @@ impl Sample {
         }
     }
 
+    /// Names of the sealed section's radial bands, in the order of [`Self::seal_bands`]
+    /// (the stems of their `series.csv` columns and summary keys).
+    pub const SEAL_BANDS: [&'static str; 3] = ["grooves", "clearance", "texture"];
+
     /// The sealed section's bands (grooves, clearance, texture): each one's grains and
     /// mean axial velocity relative to the sheath, m/s.
     pub fn seal_bands(&self) -> [(u64, f64); 3] {
@@ -417,21 +421,13 @@ impl SealObserver {
             leaked: self.leaked_count + w.outflow_count,
             discharged: self.discharged_count,
             in_feed,
-            gap_mean_vz: if in_gap > 0 { svz / in_gap as f64 } else { 0.0 },
-            gap_mean_vtheta: if in_gap > 0 { svt / in_gap as f64 } else { 0.0 },
+            gap_mean_vz: mean(svz, in_gap),
+            gap_mean_vtheta: mean(svt, in_gap),
             feed_pressure_pa: self.pressure_acc / n,
             crushed: w.crushed.len() as u64,
             in_seal,
-            seal_mean_vz: if in_seal > 0 {
-                seal_vz / in_seal as f64
-            } else {
-                0.0
-            },
-            seal_mean_vtheta: if in_seal > 0 {
-                seal_vt / in_seal as f64
-            } else {
-                0.0
-            },
+            seal_mean_vz: mean(seal_vz, in_seal),
+            seal_mean_vtheta: mean(seal_vt, in_seal),
             seal_in_grooves: band_n[0],
             seal_grooves_vz: mean(band_vz[0], band_n[0]),
             seal_in_clearance: band_n[1],
