@@ -60,15 +60,23 @@ pub struct Sample {
     pub seal_clearance_vz: f64,
     pub seal_in_texture: u64,
     pub seal_texture_vz: f64,
+    /// Mean height of the sealed section's grains above its bottom (the top of the
+    /// entrance slot), m, in the sheath's frame. The sum of the grains' heights changes
+    /// only by their axial velocities relative to the sheath (and by the grains that
+    /// cross the section's ends), so this column and `seal_mean_vz` must agree: over any
+    /// stretch, the time integral of `in_seal × seal_mean_vz` is the change of
+    /// `in_seal × seal_mean_height` (a gap that starts empty cannot have a negative mean
+    /// axial velocity over its run).
+    pub seal_mean_height: f64,
 }
 
 impl Sample {
     /// Header of `series.csv` (spec §3: the first five columns are fixed).
-    pub const CSV_HEADER: &'static str = "t_s,leakage_g,gap_mass_g,torque_Nm,axial_force_N,discharge_g,fed,in_gap,leaked,discharged,in_feed,gap_mean_vz_m_s,gap_mean_vtheta_m_s,feed_pressure_pa,in_seal,seal_mean_vz_m_s,seal_mean_vtheta_m_s,crushed,seal_in_grooves,seal_grooves_vz_m_s,seal_in_clearance,seal_clearance_vz_m_s,seal_in_texture,seal_texture_vz_m_s";
+    pub const CSV_HEADER: &'static str = "t_s,leakage_g,gap_mass_g,torque_Nm,axial_force_N,discharge_g,fed,in_gap,leaked,discharged,in_feed,gap_mean_vz_m_s,gap_mean_vtheta_m_s,feed_pressure_pa,in_seal,seal_mean_vz_m_s,seal_mean_vtheta_m_s,crushed,seal_in_grooves,seal_grooves_vz_m_s,seal_in_clearance,seal_clearance_vz_m_s,seal_in_texture,seal_texture_vz_m_s,seal_mean_height_m";
 
     pub fn csv_row(&self) -> String {
         format!(
-            "{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{},{},{},{:.6e},{:.6e},{:.6e},{},{:.6e},{:.6e},{},{},{:.6e},{},{:.6e},{},{:.6e}",
+            "{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{},{},{},{:.6e},{:.6e},{:.6e},{},{:.6e},{:.6e},{},{},{:.6e},{},{:.6e},{},{:.6e},{:.6e}",
             self.t_s,
             self.leakage_g,
             self.gap_mass_g,
@@ -93,6 +101,7 @@ impl Sample {
             self.seal_clearance_vz,
             self.seal_in_texture,
             self.seal_texture_vz,
+            self.seal_mean_height,
         )
     }
 
@@ -358,7 +367,7 @@ impl SealObserver {
         let mut in_feed = 0u64;
         let mut svz = 0.0;
         let mut svt = 0.0;
-        let (mut in_seal, mut seal_vz, mut seal_vt) = (0u64, 0.0, 0.0);
+        let (mut in_seal, mut seal_vz, mut seal_vt, mut seal_h) = (0u64, 0.0, 0.0, 0.0);
         let mut band_n = [0u64; 3];
         let mut band_vz = [0.0f64; 3];
         for i in 0..p.len() {
@@ -391,6 +400,7 @@ impl SealObserver {
                     in_seal += 1;
                     seal_vz += v.z;
                     seal_vt += vt;
+                    seal_h += x.z - self.z_spiral;
                     let band = if rho < self.rib_radius {
                         0
                     } else if rho < self.bit_radius {
@@ -434,6 +444,7 @@ impl SealObserver {
             seal_clearance_vz: mean(band_vz[1], band_n[1]),
             seal_in_texture: band_n[2],
             seal_texture_vz: mean(band_vz[2], band_n[2]),
+            seal_mean_height: mean(seal_h, in_seal),
         };
         self.torque_acc = 0.0;
         self.axial_acc = 0.0;
