@@ -605,6 +605,8 @@ fn compare_tables_and_charts_two_jobs() {
         "leakage.svg",
         "torque.svg",
         "axial_force.svg",
+        "seal_vz.svg",
+        "seal_height.svg",
         "compare.md",
     ] {
         assert!(charts.join(f).exists(), "{f} missing");

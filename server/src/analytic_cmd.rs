@@ -393,7 +393,7 @@ pub fn calibrate(
 }
 
 /// The columns `compare` overlays: (column, chart file stem, title, y label, scale).
-const COMPARED: [(&str, &str, &str, &str, f64); 5] = [
+const COMPARED: [(&str, &str, &str, &str, f64); 6] = [
     (
         "gap_mass_g",
         "gap_mass",
@@ -427,6 +427,13 @@ const COMPARED: [(&str, &str, &str, &str, f64); 5] = [
         "seal_vz",
         "Mean axial velocity of the grains in the sealed section (sheath frame)",
         "mean v_z (mm/s)",
+        1e3,
+    ),
+    (
+        "seal_mean_height_m",
+        "seal_height",
+        "Mean height of the grains in the sealed section above its bottom (sheath frame)",
+        "mean height (mm)",
         1e3,
     ),
 ];
