@@ -686,6 +686,15 @@ fn compare_tables_and_charts_two_jobs() {
         vz_row.contains(&format!("| {vz:.4e} |")),
         "{vz_row} (want {vz:.4e})"
     );
+    // The section's summed grain height on the full ring, at the stretch's ends.
+    let h = |r: &Vec<f64>| r[col("in_seal")] * r[col("seal_mean_height_m")] * sectors;
+    let (h0, h1) = (h(&rows[0]), h(&rows[rows.len() - 1]));
+    assert!(h0 > 0.0, "job a's sealed section has no height");
+    let h_row = line("from: summed grain height in the sealed section");
+    assert!(
+        h_row.contains(&format!("| {h0:.4e} → {h1:.4e} (")),
+        "{h_row} (want {h0:.4e} → {h1:.4e})"
+    );
     // The radial bands over the same stretch: their shares sum to the sealed section's
     // grain-samples, and the grooves' row is job a's own grain-weighted mean.
     let band_n: Vec<f64> = ["grooves", "clearance", "texture"]

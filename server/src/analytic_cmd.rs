@@ -151,8 +151,14 @@ impl Job {
                 0.0
             }
         };
+        // The section's summed grain height on the full ring (m), where the series has it.
+        let height = self.column("seal_mean_height_m").ok().map(|h| {
+            let sum = |k: usize| n[k] * h[k] * sectors;
+            (sum(first), sum(last))
+        });
         Ok(Window {
             bands: self.bands(first),
+            seal_height_sum_m: height,
             t0_s: t[first],
             t1_s: t[last],
             seal_grains: (n[first] * sectors, n[last] * sectors),
@@ -186,6 +192,11 @@ pub struct Window {
     pub gap_mass_g: (f64, f64),
     /// The sealed section by radial band over the stretch (`Job::bands`).
     pub bands: Option<[(f64, f64); 3]>,
+    /// The sealed section's summed grain height on the full ring (m) at `t0_s` and `t1_s`:
+    /// it changes only by the grains' axial velocities (and by what leaks or is crushed),
+    /// so its fall or rise is the sign of the stretch's mean v_z. `None` for a series
+    /// written before the column was measured.
+    pub seal_height_sum_m: Option<(f64, f64)>,
 }
 
 /// The table's labels of the sealed section's radial bands, in the order of
@@ -546,6 +557,20 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         row("from: sealed-section mean v_θ (m/s)", &|w| {
             format!("{:.4e}", w.seal_mean_vtheta)
         });
+        row(
+            "from: summed grain height in the sealed section, full ring (m, first → last)",
+            &|w| match w.seal_height_sum_m {
+                Some((a, b)) => {
+                    let change = if a > 0.0 {
+                        format!(" ({:+.1} %)", 100.0 * (b - a) / a)
+                    } else {
+                        String::new()
+                    };
+                    format!("{a:.4e} → {b:.4e}{change}")
+                }
+                None => "—".into(),
+            },
+        );
         row("from: gap mass (g, first → last)", &|w| {
             format!("{:.4e} → {:.4e}", w.gap_mass_g.0, w.gap_mass_g.1)
         });

@@ -85,7 +85,11 @@ fn run(name: &str) -> Outcome {
         samples.iter().map(|s| f(s) * s.in_seal as f64).sum::<f64>() / n.max(1) as f64
     };
     let last = *samples.last().unwrap();
-    assert_eq!(last.leaked + last.crushed, 0, "{name}: a grain leaked or was crushed");
+    assert_eq!(
+        last.leaked + last.crushed,
+        0,
+        "{name}: a grain leaked or was crushed"
+    );
     Outcome {
         last,
         vz_integral,
@@ -121,7 +125,10 @@ fn spiral_holds_less_in_the_gap_and_smooth_grains_co_rotate_and_climb() {
             "{name}: ∫ Σ v_z dt = {:.6e} m, Δ Σ h = {:.6e} m",
             o.vz_integral, o.height_change
         );
-        assert!(o.height_change > 0.0, "{name}: the section's grains did not rise");
+        assert!(
+            o.height_change > 0.0,
+            "{name}: the section's grains did not rise"
+        );
         assert!(
             (o.vz_integral - o.height_change).abs() < HEIGHT_TOLERANCE * o.height_change,
             "{name}: ∫ Σ v_z dt {:.6e} m against Δ Σ h {:.6e} m",
