@@ -207,6 +207,15 @@ const BAND_LABELS: [&str; 3] = [
     "in the bit's keyways or knurl",
 ];
 
+/// " (+x.x %)", the change from `a` to `b`; empty when `a` is not positive.
+fn change_pct(a: f64, b: f64) -> String {
+    if a > 0.0 {
+        format!(" ({:+.1} %)", 100.0 * (b - a) / a)
+    } else {
+        String::new()
+    }
+}
+
 /// A band's table cell: its share of the grain-samples and its mean v_z.
 fn band_cell(bands: &Option<[(f64, f64); 3]>, b: usize) -> String {
     match bands {
@@ -543,12 +552,7 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
             "from: grains in the sealed section, full ring (first → last)",
             &|w| {
                 let (a, b) = w.seal_grains;
-                let change = if a > 0.0 {
-                    format!(" ({:+.1} %)", 100.0 * (b - a) / a)
-                } else {
-                    String::new()
-                };
-                format!("{a:.0} → {b:.0}{change}")
+                format!("{a:.0} → {b:.0}{}", change_pct(a, b))
             },
         );
         row("from: sealed-section mean v_z (m/s)", &|w| {
@@ -560,14 +564,7 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         row(
             "from: summed grain height in the sealed section, full ring (m, first → last)",
             &|w| match w.seal_height_sum_m {
-                Some((a, b)) => {
-                    let change = if a > 0.0 {
-                        format!(" ({:+.1} %)", 100.0 * (b - a) / a)
-                    } else {
-                        String::new()
-                    };
-                    format!("{a:.4e} → {b:.4e}{change}")
-                }
+                Some((a, b)) => format!("{a:.4e} → {b:.4e}{}", change_pct(a, b)),
                 None => "—".into(),
             },
         );
