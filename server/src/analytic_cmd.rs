@@ -458,6 +458,37 @@ const COMPARED: [(&str, &str, &str, &str, f64); 6] = [
     ),
 ];
 
+/// Column and legend labels for `compare`: each job's design name, and where names repeat,
+/// what tells those jobs apart: the seed if theirs differ, else the folder as given, else
+/// the position on the command line.
+fn job_labels(jobs: &[(&str, u64, &Path)]) -> Vec<String> {
+    let same = |k: usize| -> Vec<usize> {
+        (0..jobs.len())
+            .filter(|&m| jobs[m].0 == jobs[k].0)
+            .collect()
+    };
+    (0..jobs.len())
+        .map(|k| {
+            let (name, seed, dir) = jobs[k];
+            let group = same(k);
+            if group.len() == 1 {
+                return name.to_string();
+            }
+            let unique = |f: &dyn Fn(usize) -> String| {
+                let mine = f(k);
+                group.iter().filter(|&&m| f(m) == mine).count() == 1
+            };
+            if unique(&|m| jobs[m].1.to_string()) {
+                format!("{name} (seed {seed})")
+            } else if unique(&|m| jobs[m].2.display().to_string()) {
+                format!("{name} ({})", dir.display())
+            } else {
+                format!("{name} (#{})", k + 1)
+            }
+        })
+        .collect()
+}
+
 /// `sealdem compare`: finished jobs side by side (a Markdown table on stdout, overlaid SVG
 /// charts in `out`).
 /// With `from_s`, adds rows for the stretch from that time to the end (`Job::window`):
@@ -483,14 +514,14 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         ("particles", "grains"),
         ("wall_seconds", "wall time (s)"),
     ];
-    let mut table = String::from("| | ");
-    table.push_str(
+    let labels = job_labels(
         &jobs
             .iter()
-            .map(|j| j.design.name.as_str())
-            .collect::<Vec<_>>()
-            .join(" | "),
+            .map(|j| (j.design.name.as_str(), j.design.run.seed, j.dir.as_path()))
+            .collect::<Vec<_>>(),
     );
+    let mut table = String::from("| | ");
+    table.push_str(&labels.join(" | "));
     table.push_str(" |\n|---|");
     table.push_str(&"---|".repeat(jobs.len()));
     table.push('\n');
@@ -584,12 +615,12 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         write_atomic(&dir.join("compare.md"), table.as_bytes())?;
         for (col, stem, title, ylabel, scale) in COMPARED {
             let mut series = Vec::new();
-            for j in &jobs {
+            for (j, label) in jobs.iter().zip(&labels) {
                 let (Ok(t), Ok(y)) = (j.column("t_s"), j.column(col)) else {
                     continue;
                 };
                 series.push(Series::line(
-                    j.design.name.clone(),
+                    label.clone(),
                     t.iter().map(|v| v * 1e3).collect(),
                     y.iter().map(|v| v * scale).collect(),
                 ));
@@ -610,4 +641,39 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>, from_s: Option<f64>) -> any
         eprintln!("wrote compare.md and charts to {}", dir.display());
     }
     Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::job_labels;
+    use std::path::Path;
+
+    #[test]
+    fn repeated_design_names_are_told_apart() {
+        let (a, b, c) = (Path::new("out/a"), Path::new("out/b"), Path::new("out/c"));
+        // Distinct names stay as they are.
+        assert_eq!(
+            job_labels(&[("spiral", 1, a), ("smooth", 1, b)]),
+            ["spiral", "smooth"]
+        );
+        // The same design at two seeds: the seed; the other name untouched.
+        assert_eq!(
+            job_labels(&[("spiral", 1, a), ("spiral", 2, b), ("smooth", 1, c)]),
+            ["spiral (seed 1)", "spiral (seed 2)", "smooth"]
+        );
+        // The same seed too: the folder; the same folder given twice: the position.
+        assert_eq!(
+            job_labels(&[("spiral", 1, a), ("spiral", 1, b)]),
+            ["spiral (out/a)", "spiral (out/b)"]
+        );
+        assert_eq!(
+            job_labels(&[("spiral", 1, a), ("spiral", 1, a)]),
+            ["spiral (#1)", "spiral (#2)"]
+        );
+        // Two of three share a seed: the seed where it is unique, else the folder.
+        assert_eq!(
+            job_labels(&[("spiral", 1, a), ("spiral", 1, b), ("spiral", 2, c)]),
+            ["spiral (out/a)", "spiral (out/b)", "spiral (seed 2)"]
+        );
+    }
 }
