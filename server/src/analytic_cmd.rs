@@ -462,25 +462,18 @@ const COMPARED: [(&str, &str, &str, &str, f64); 6] = [
 /// what tells those jobs apart: the seed if theirs differ, else the folder as given, else
 /// the position on the command line.
 fn job_labels(jobs: &[(&str, u64, &Path)]) -> Vec<String> {
-    let same = |k: usize| -> Vec<usize> {
-        (0..jobs.len())
-            .filter(|&m| jobs[m].0 == jobs[k].0)
-            .collect()
-    };
-    (0..jobs.len())
-        .map(|k| {
-            let (name, seed, dir) = jobs[k];
-            let group = same(k);
-            if group.len() == 1 {
-                return name.to_string();
-            }
-            let unique = |f: &dyn Fn(usize) -> String| {
-                let mine = f(k);
-                group.iter().filter(|&&m| f(m) == mine).count() == 1
+    jobs.iter()
+        .enumerate()
+        .map(|(k, &(name, seed, dir))| {
+            let group: Vec<_> = jobs.iter().filter(|j| j.0 == name).collect();
+            let alone = |same: &dyn Fn(&&(&str, u64, &Path)) -> bool| {
+                group.iter().filter(|j| same(j)).count() == 1
             };
-            if unique(&|m| jobs[m].1.to_string()) {
+            if group.len() == 1 {
+                name.to_string()
+            } else if alone(&|j| j.1 == seed) {
                 format!("{name} (seed {seed})")
-            } else if unique(&|m| jobs[m].2.display().to_string()) {
+            } else if alone(&|j| j.2 == dir) {
                 format!("{name} ({})", dir.display())
             } else {
                 format!("{name} (#{})", k + 1)
