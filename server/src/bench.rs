@@ -150,6 +150,15 @@ pub fn write_peer_data(world: &World, path: &std::path::Path) -> anyhow::Result<
     std::fs::write(path, s).map_err(|e| anyhow::anyhow!("--export-data {}: {e}", path.display()))
 }
 
+/// The neighbour-list options of `sealdem bench`.
+#[derive(Clone, Copy, Debug)]
+pub struct Lists {
+    /// `--reorder-every`.
+    pub reorder_every: u32,
+    /// `--active-margin`.
+    pub active_margin: f64,
+}
+
 pub fn run(
     n: usize,
     steps: u64,
@@ -157,13 +166,22 @@ pub fn run(
     json_out: bool,
     case: &str,
     export_data: Option<std::path::PathBuf>,
-    reorder_every: u32,
+    lists: Lists,
 ) -> anyhow::Result<i32> {
+    let Lists {
+        reorder_every,
+        active_margin,
+    } = lists;
     if n < 100 {
         anyhow::bail!("--particles: must be at least 100 (got {n})");
     }
     if reorder_every == 0 {
         anyhow::bail!("--reorder-every: must be at least 1 (1: reorder at every rebuild)");
+    }
+    if !(0.0..=1.0).contains(&active_margin) {
+        anyhow::bail!(
+            "--active-margin: must be in [0, 1] (a fraction of the skin; got {active_margin})"
+        );
     }
     if threads.contains(&0) {
         anyhow::bail!("--threads: every count must be at least 1");
@@ -181,6 +199,7 @@ pub fn run(
                 other => anyhow::bail!("--case: unknown case '{other}' (dense, lattice, dilute)"),
             };
             world.neighbours.reorder_every = reorder_every;
+            world.neighbours.active_margin = active_margin;
             if let Some(path) = &export_data {
                 write_peer_data(&world, path)?;
             }
@@ -208,6 +227,7 @@ pub fn run(
             world.as_ref().expect("present").clone()
         };
         let builds0 = w.neighbours.builds;
+        let refreshes0 = w.neighbours.active.refreshes;
         let (wall, cpp, cpu) =
             crate::cli::with_threads(if t == 0 { None } else { Some(t) }, || {
                 time_steps(&mut w, steps)
@@ -227,6 +247,7 @@ pub fn run(
             "particle_steps_per_cpu_second": cpu.map(|c| np as f64 * steps as f64 / c),
             "contacts_per_particle": cpp,
             "neighbour_builds": w.neighbours.builds - builds0,
+            "active_refreshes": w.neighbours.active.refreshes - refreshes0,
             "stage_seconds": w.timers,
         }));
         if k + 1 == counts.len() {
@@ -245,6 +266,12 @@ pub fn run(
         "settle_steps": settle_steps,
         "setup_seconds": setup_s,
         "pairs_in_list": world.neighbours.pairs.len(),
+        "active_margin": active_margin,
+        "active_pairs": if world.neighbours.active.valid {
+            world.neighbours.active.list.len()
+        } else {
+            world.neighbours.pairs.len()
+        },
         "bed_mean_z_m": mean_z,
         "bed_height95_m": h95,
         "bed_solid_fraction": phi,
@@ -263,14 +290,19 @@ pub fn run(
         "case {case}: {np} particles, {steps} timed steps, dt {:.3e} s (settled in {settle_steps} steps)",
         world.settings.dt
     );
+    println!(
+        "pairs: {} listed, {} active at the end (margin at least {active_margin} skin)",
+        out["pairs_in_list"], out["active_pairs"]
+    );
     for r in out["runs"].as_array().expect("array") {
         let st = &r["stage_seconds"];
         println!(
-            "{} thread(s): {:.4e} particle-steps/s, {:.3} contacts/particle, {} rebuilds; stages (s): neighbour {:.3} contacts {:.3} integration {:.3} measurement {:.3} (total {:.3})",
+            "{} thread(s): {:.4e} particle-steps/s, {:.3} contacts/particle, {} rebuilds, {} refreshes of the active pairs; stages (s): neighbour {:.3} contacts {:.3} integration {:.3} measurement {:.3} (total {:.3})",
             r["threads"],
             r["particle_steps_per_second"].as_f64().unwrap_or(0.0),
             r["contacts_per_particle"].as_f64().unwrap_or(0.0),
             r["neighbour_builds"],
+            r["active_refreshes"],
             st["neighbour_s"].as_f64().unwrap_or(0.0),
             st["contacts_s"].as_f64().unwrap_or(0.0),
             st["integration_s"].as_f64().unwrap_or(0.0),

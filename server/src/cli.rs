@@ -260,6 +260,11 @@ pub enum Command {
         /// rebuild), as a scene file's `reorder_every`.
         #[arg(long, default_value_t = 1)]
         reorder_every: u32,
+        /// Margin of the active pairs, as a fraction of the skin: the force pass evaluates
+        /// only the listed pairs whose gap was under it at the last refresh (0: every
+        /// listed pair). The results are the same to the last bit for any value.
+        #[arg(long, default_value_t = sealdem_sim::neighbour::ACTIVE_MARGIN)]
+        active_margin: f64,
     },
 }
 
@@ -464,6 +469,7 @@ pub fn main() -> i32 {
             case,
             export_data,
             reorder_every,
+            active_margin,
         } => crate::bench::run(
             particles,
             steps,
@@ -471,7 +477,10 @@ pub fn main() -> i32 {
             json,
             &case,
             export_data,
-            reorder_every,
+            crate::bench::Lists {
+                reorder_every,
+                active_margin,
+            },
         ),
     };
     match r {

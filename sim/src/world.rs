@@ -20,8 +20,7 @@ use crate::neighbour::{NeighbourError, NeighbourList, PARTICLE_CHUNK};
 use crate::par;
 use crate::particles::ParticleSet;
 
-/// Pairs per force task (fixed, independent of the thread count).
-pub const PAIR_CHUNK: usize = 2048;
+pub use crate::neighbour::PAIR_CHUNK;
 
 /// Run settings of a world.
 #[derive(Clone, Debug, PartialEq)]
@@ -621,7 +620,7 @@ impl World {
         if !remove.is_empty()
             || self
                 .neighbours
-                .needs_rebuild(&self.particles, &self.walls, self.time)
+                .check_motion(&self.particles, &self.walls, self.time)
         {
             self.rebuild(&remove)?;
         }
@@ -717,27 +716,52 @@ impl World {
 
     fn forces_with<R: RollingLaw>(&mut self, law: ContactLaw<R>) -> Result<(), StabilityFailure> {
         let dt = self.settings.dt;
-        let npairs = self.neighbours.pairs.len();
-        if self.pair_out.len() != npairs {
-            self.pair_out.resize(npairs, PairResult::default());
+        let t0 = Instant::now();
+        let use_active = self.neighbours.update_active(&self.particles);
+        self.timers.neighbour_s += t0.elapsed().as_secs_f64();
+        // The pairs evaluated: the active ones, or the whole list. Their history is the
+        // full list's, at `idx` (the active list) or in place.
+        let NeighbourList {
+            pairs: full,
+            active,
+            images,
+            ..
+        } = &mut self.neighbours;
+        let crate::neighbour::PairList {
+            a: full_a,
+            b: full_b,
+            img: full_img,
+            hist: full_hist,
+            ..
+        } = full;
+        let ((pa, pb, pimg), idx): ((&[u32], &[u32], &[u8]), Option<&[u32]>) = if use_active {
+            let l = &active.list;
+            ((&l.a, &l.b, &l.img), Some(&active.idx[..]))
+        } else {
+            ((&full_a[..], &full_b[..], &full_img[..]), None)
+        };
+        let n_eval = pa.len();
+        if self.pair_out.len() != n_eval {
+            self.pair_out.resize(n_eval, PairResult::default());
         }
         // Pass 1: one result per pair.
-        let pairs = &mut self.neighbours.pairs;
-        let images = &self.neighbours.images.images;
+        let images = &images.images;
         let p = &self.particles;
         let table = &self.table;
-        let (pa, pb, pimg) = (&pairs.a, &pairs.b, &pairs.img);
-        let chunk_res = par::map_chunks2(
-            &mut self.pair_out,
-            &mut pairs.hist,
-            PAIR_CHUNK,
-            |start, out, hist| {
+        // Pairs `start..start + out.len()` of `list`; `hist` is the full list's history from
+        // index `hist_off` on.
+        let pass =
+            |start: usize, out: &mut [PairResult], hist: &mut [ContactHistory], hist_off: usize| {
                 let mut worst = 0.0f64;
                 let mut worst_k = 0usize;
                 let mut touching = 0usize;
                 let mut elastic = 0.0;
                 for k in 0..out.len() {
                     let pk = start + k;
+                    let hk = match idx {
+                        Some(ix) => ix[pk] as usize - hist_off,
+                        None => k,
+                    };
                     let a = pa[pk] as usize;
                     let b = pb[pk] as usize;
                     let img = pimg[pk];
@@ -758,7 +782,7 @@ impl World {
                     let d2 = d.length_squared();
                     if d2 >= sum * sum {
                         out[k] = PairResult::default();
-                        hist[k] = ContactHistory::default();
+                        hist[hk] = ContactHistory::default();
                         continue;
                     }
                     touching += 1;
@@ -786,7 +810,7 @@ impl World {
                         dt,
                     };
                     let pp = table.pp(p.species[a], p.species[b]);
-                    let o: ContactOutput = law.compute(pp, &inp, &mut hist[k]);
+                    let o: ContactOutput = law.compute(pp, &inp, &mut hist[hk]);
                     out[k] = PairResult {
                         force: o.force,
                         torque_a: o.torque_i,
@@ -796,12 +820,41 @@ impl World {
                     let frac = overlap / ra.min(rb);
                     if frac > worst {
                         worst = frac;
-                        worst_k = pk;
+                        // The full list's index (the guard names the pair's grains by it).
+                        worst_k = match idx {
+                            Some(ix) => ix[pk] as usize,
+                            None => pk,
+                        };
                     }
                 }
                 (worst, worst_k, touching, elastic)
-            },
-        );
+            };
+        let chunk_res = match idx {
+            None => par::map_chunks2(
+                &mut self.pair_out,
+                &mut full_hist[..],
+                PAIR_CHUNK,
+                |s, o, h| pass(s, o, h, s),
+            ),
+            Some(_) => {
+                // The full list's chunks, each with its active pairs (`chunk_start`) and its
+                // stretch of the history.
+                let cs = &active.chunk_start;
+                let mut items = Vec::with_capacity(cs.len().saturating_sub(1));
+                let mut out_rest = &mut self.pair_out[..];
+                let mut hist_rest = &mut full_hist[..];
+                for c in 0..cs.len().saturating_sub(1) {
+                    let (s, e) = (cs[c] as usize, cs[c + 1] as usize);
+                    let h_len = PAIR_CHUNK.min(hist_rest.len());
+                    let (o, or) = std::mem::take(&mut out_rest).split_at_mut(e - s);
+                    let (h, hr) = std::mem::take(&mut hist_rest).split_at_mut(h_len);
+                    out_rest = or;
+                    hist_rest = hr;
+                    items.push((s, o, h, c * PAIR_CHUNK));
+                }
+                par::map_items(items, |_, (s, o, h, off)| pass(s, o, h, off))
+            }
+        };
         let mut worst = 0.0;
         let mut worst_k = 0;
         let mut touching = 0;
@@ -816,7 +869,12 @@ impl World {
         }
         self.pair_contacts = touching;
         // Pass 2: each particle gathers its pairs, then its wall contacts.
-        let pairs = &self.neighbours.pairs;
+        let images = &self.neighbours.images.images;
+        let pairs = if use_active {
+            &self.neighbours.active.list
+        } else {
+            &self.neighbours.pairs
+        };
         let mesh = &self.neighbours.mesh;
         let out = &self.pair_out;
         let walls = &self.walls;

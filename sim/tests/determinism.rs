@@ -126,6 +126,26 @@ fn bits(v: Vec3) -> [u64; 3] {
 }
 
 fn run(threads: usize, models: [RollingModel; 2]) -> Snapshot {
+    run_with(threads, models, None, false).0
+}
+
+/// How a run used the active pairs: steps that evaluated them, refreshes, and the fewest
+/// active pairs against the full list's pairs at that step.
+#[derive(Debug, Default)]
+struct ActiveUse {
+    steps: u64,
+    refreshes: u64,
+    fewest: Option<(usize, usize)>,
+}
+
+/// A run, with the active pairs' margin (a fraction of the skin) set if given; with `calm`,
+/// every grain's velocity and spin are cut a thousandfold halfway.
+fn run_with(
+    threads: usize,
+    models: [RollingModel; 2],
+    margin: Option<f64>,
+    calm: bool,
+) -> (Snapshot, ActiveUse) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -133,7 +153,32 @@ fn run(threads: usize, models: [RollingModel; 2]) -> Snapshot {
     pool.install(|| {
         assert_eq!(rayon::current_num_threads(), threads);
         let mut w = scene(models);
-        w.run_steps(STEPS).unwrap();
+        if let Some(m) = margin {
+            w.neighbours.active_margin = m;
+        }
+        let mut used = ActiveUse::default();
+        for k in 0..STEPS {
+            if calm && k == STEPS / 2 {
+                for v in w
+                    .particles
+                    .vel
+                    .iter_mut()
+                    .chain(w.particles.omega.iter_mut())
+                {
+                    *v *= 1e-3;
+                }
+            }
+            w.step().unwrap();
+            let a = &w.neighbours.active;
+            if a.valid {
+                used.steps += 1;
+                let now = (a.list.len(), w.neighbours.pairs.len());
+                if used.fewest.is_none_or(|f| now.0 < f.0) {
+                    used.fewest = Some(now);
+                }
+            }
+        }
+        used.refreshes = w.neighbours.active.refreshes;
         let p = &w.particles;
         let mut vectors = Vec::new();
         for field in [&p.pos, &p.vel, &p.omega, &p.force, &p.torque] {
@@ -160,13 +205,16 @@ fn run(threads: usize, models: [RollingModel; 2]) -> Snapshot {
         scalars.extend(w.wall_loads.iter().map(|l| l.axial_torque.to_bits()));
         scalars.push(w.pair_contacts as u64);
         scalars.push(w.wall_contacts as u64);
-        Snapshot {
-            id: p.id.clone(),
-            vectors,
-            scalars,
-            builds: w.neighbours.builds,
-            pairs: w.neighbours.pairs.len(),
-        }
+        (
+            Snapshot {
+                id: p.id.clone(),
+                vectors,
+                scalars,
+                builds: w.neighbours.builds,
+                pairs: w.neighbours.pairs.len(),
+            },
+            used,
+        )
     })
 }
 
@@ -236,4 +284,49 @@ fn epsd_bed_is_bitwise_identical_for_1_2_4_threads() {
 #[test]
 fn mixed_rolling_bed_is_bitwise_identical_for_1_2_4_threads() {
     check([RollingModel::ConstantTorque, RollingModel::Epsd]);
+}
+
+/// The active pairs (`NeighbourList::active_margin`) change no bit: every margin gives the
+/// results of the full list, on one thread and on two, while the list is refreshed, and is
+/// off while the grains move fast and on once they have been calmed halfway.
+#[test]
+fn active_pairs_change_no_bit() {
+    let models = [RollingModel::ConstantTorque, RollingModel::Epsd];
+    let (full, unused) = run_with(1, models, Some(0.0), true);
+    assert_eq!(unused.steps, 0, "margin 0 must evaluate the full list");
+    for (threads, margin) in [(1, 0.1), (2, 0.1), (1, 0.02), (2, 0.5)] {
+        let (got, used) = run_with(threads, models, Some(margin), true);
+        eprintln!("margin {margin}, {threads} threads: {used:?} of {STEPS} steps");
+        assert!(
+            used.refreshes >= 3 && used.steps >= 20,
+            "margin {margin}: the active pairs were hardly used ({used:?})"
+        );
+        let (fewest, listed) = used.fewest.expect("used");
+        assert!(
+            (fewest as f64) < 0.9 * listed as f64,
+            "margin {margin}: the active list never left out a tenth of the pairs ({used:?})"
+        );
+        if margin <= 0.1 {
+            assert!(
+                used.steps < STEPS,
+                "margin {margin}: the full list was never evaluated for fast grains ({used:?})"
+            );
+        }
+        assert_eq!(full.id, got.id, "margin {margin}, {threads} threads: order");
+        let first = full
+            .vectors
+            .iter()
+            .zip(&got.vectors)
+            .position(|(a, b)| a != b);
+        assert!(
+            first.is_none(),
+            "margin {margin}, {threads} threads: vector entry {first:?} of {} differs from the full list's",
+            full.vectors.len()
+        );
+        assert_eq!(
+            full.scalars, got.scalars,
+            "margin {margin}, {threads} threads: scalars differ from the full list's"
+        );
+        assert!(full == got);
+    }
 }

@@ -14,8 +14,20 @@ use crate::math::Vec3;
 use crate::par;
 use crate::particles::ParticleSet;
 
+mod active;
+pub use active::ActivePairs;
+
+/// The default margin of the active pairs, as a fraction of the skin (BENCHMARKS.md, "The
+/// active pairs").
+pub const ACTIVE_MARGIN: f64 = 0.1;
+
 /// Chunk of particles per task (fixed, independent of the thread count).
 pub const PARTICLE_CHUNK: usize = 512;
+
+/// Pairs of the full list per force task (fixed, independent of the thread count). The
+/// active pairs are split along the same boundaries, so that each task's sums (the elastic
+/// energy) are those of the full list's task.
+pub const PAIR_CHUNK: usize = 2048;
 
 /// Particles per task of the wrap, the ghost images and the search cells (small enough that
 /// 20,000 particles make 20 tasks, which two threads share evenly; BENCHMARKS.md).
@@ -104,10 +116,19 @@ pub struct NeighbourList {
     /// differ in the last digits, and then more (the dynamics are chaotic).
     pub reorder_every: u32,
     pub pairs: PairList,
+    /// The pairs the force pass evaluates: those of `pairs` whose gap was under
+    /// `active_margin` × skin at the last refresh ([`ActivePairs`]).
+    pub active: ActivePairs,
+    /// Least margin of the active pairs, as a fraction of the skin (it is widened where
+    /// grains move fast; [`ActivePairs::update`]); 0 evaluates every listed pair. Any value
+    /// gives the same results to the last bit: it only changes the speed.
+    pub active_margin: f64,
     pub mesh: MeshCandidates,
     pub images: ImageTable,
     x_ref: Vec<Vec3>,
     t_ref: f64,
+    /// Drifts measured by [`check_motion`](Self::check_motion) since the last rebuild.
+    drifts: u64,
     pub builds: u64,
     scratch: SearchScratch,
 }
@@ -119,13 +140,28 @@ impl NeighbourList {
             reorder: true,
             reorder_every: 1,
             pairs: PairList::default(),
+            active: ActivePairs::default(),
+            active_margin: ACTIVE_MARGIN,
             mesh: MeshCandidates::default(),
             images: ImageTable::new(per),
             x_ref: Vec::new(),
             t_ref: 0.0,
+            drifts: 0,
             builds: 0,
             scratch: SearchScratch::default(),
         }
+    }
+
+    /// Refreshes the active pairs where needed. Returns true if the force pass should
+    /// evaluate them, false if it should evaluate the whole list (`active_margin` 0).
+    pub fn update_active(&mut self, p: &ParticleSet) -> bool {
+        let margin = self.active_margin * self.skin;
+        if margin <= 0.0 {
+            self.active.invalidate();
+            return false;
+        }
+        self.active
+            .update(&mut self.pairs, &self.images.images, p, margin, self.skin)
     }
 
     /// True if some pair or mesh contact could have been missed by the current list.
@@ -133,17 +169,56 @@ impl NeighbourList {
         if self.x_ref.len() != p.len() || self.builds == 0 {
             return true;
         }
+        let (maxd2, _) = self.max_moves(p, false);
+        self.rebuild_due(maxd2, walls, t)
+    }
+
+    /// As [`needs_rebuild`](Self::needs_rebuild), and in the same sweep over the particles
+    /// measures how far they have moved since the active pairs' refresh, for the next
+    /// [`update_active`](Self::update_active).
+    pub fn check_motion(&mut self, p: &ParticleSet, walls: &[Wall], t: f64) -> bool {
+        if self.x_ref.len() != p.len() || self.builds == 0 {
+            return true;
+        }
+        let with_active = self.active.has_reference(p.len());
+        let (maxd2, act2) = self.max_moves(p, with_active);
+        self.drifts += 1;
+        self.active.note_motion(
+            with_active.then_some(act2),
+            maxd2.sqrt() / self.drifts as f64,
+        );
+        self.rebuild_due(maxd2, walls, t)
+    }
+
+    /// The largest squared displacement since the rebuild, and (if `active`) since the
+    /// active pairs' refresh.
+    fn max_moves(&self, p: &ParticleSet, active: bool) -> (f64, f64) {
+        let xa = self.active.reference();
         // Chunks of 1,024: 20 for 20,000 particles, which two threads share evenly (at
         // 4,096 they were five, three against two; BENCHMARKS.md).
-        let maxd2 = par::map_ranges(p.len(), 1024, |_, r| {
+        par::map_ranges(p.len(), 1024, |_, r| {
             let mut m: f64 = 0.0;
-            for i in r {
-                m = m.max((p.pos[i] - self.x_ref[i]).length_squared());
+            let mut ma: f64 = 0.0;
+            if active {
+                for i in r {
+                    let x = p.pos[i];
+                    m = m.max((x - self.x_ref[i]).length_squared());
+                    ma = ma.max((x - xa[i]).length_squared());
+                }
+            } else {
+                for i in r {
+                    m = m.max((p.pos[i] - self.x_ref[i]).length_squared());
+                }
             }
-            m
+            (m, ma)
         })
         .into_iter()
-        .fold(0.0, f64::max);
+        .fold((0.0, 0.0), |(m, ma), (x, y)| {
+            (f64::max(m, x), f64::max(ma, y))
+        })
+    }
+
+    fn rebuild_due(&self, maxd2: f64, walls: &[Wall], t: f64) -> bool {
         let maxd = maxd2.sqrt();
         let mut wall_d: f64 = 0.0;
         for w in walls.iter().filter(|w| w.is_mesh()) {
@@ -168,6 +243,8 @@ impl NeighbourList {
         poses: &[Pose],
         t: f64,
     ) -> Result<RebuildReport, NeighbourError> {
+        self.active.invalidate();
+        self.drifts = 0;
         let n_old = p.len();
         let cutoff = 2.0 * p.max_radius() + self.skin;
         for a in 0..3 {
