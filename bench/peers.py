@@ -309,6 +309,9 @@ def main():
     ap.add_argument("--no-lammps", action="store_true")
     ap.add_argument("--no-mpi", action="store_true")
     ap.add_argument("--cases", default="dense,dilute")
+    ap.add_argument("--peer-skin", type=float, default=None,
+                    help="the peers' neighbour skin in the timed steps, metres (default: "
+                         "sealdem's, 0.2 x the largest radius; their settling always uses it)")
     ap.add_argument("--reuse-settled", action="store_true",
                     help="reuse the peers' settled beds from an earlier run in WORKDIR")
     a = ap.parse_args()
@@ -374,6 +377,8 @@ def main():
         }
         dt = d0["dt"]
         skin = 0.2 * 0.5e-3  # sealdem's default skin: 0.2 x the largest radius
+        timed_skin = a.peer_skin if a.peer_skin else skin
+        info["peer_timed_skin_m"] = timed_skin
         # 2. the peers' own settled beds (dense), on all cores: physics comparison.
         peers = [("liggghts", ["liggghts"])] + ([("lammps", ["lmp"])] if codes_lmp else [])
         if case == "dense":
@@ -409,10 +414,11 @@ def main():
                 for path, n_steps in [(inp, steps), (inp0, 0)]:
                     if case == "dense":
                         gen = liggghts_dense_timed if name == "liggghts" else lammps_dense_timed
-                        deck = gen(os.path.join(cw, f"{name}-settled.restart"), dt, skin, n_steps)
+                        deck = gen(os.path.join(cw, f"{name}-settled.restart"), dt, timed_skin,
+                                   n_steps)
                     else:
                         gen = liggghts_dilute if name == "liggghts" else lammps_dilute
-                        deck = gen(data, dt, skin, n_steps)
+                        deck = gen(data, dt, timed_skin, n_steps)
                     open(path, "w").write(deck.replace("thermo 0\n", "thermo 1\n"))
                 if r == 0:
                     # The CPU time of reading the input and setting up (a `run 0`), to be
