@@ -756,3 +756,36 @@ fn reorder_only_at_every_k_th_rebuild() {
         }
     }
 }
+
+/// Where nearly every listed pair touches (the lattice bench bed, packed to 0.9995 d), the
+/// active pairs would be a copy of the list: it is not made, and the full list is used
+/// until the next rebuild. With gaps between the grains it is made.
+#[test]
+fn active_pairs_are_not_copied_where_every_pair_touches() {
+    let mut w = sealdem_sim::scene::bench::lattice_bed(2000);
+    w.run_steps(3).unwrap();
+    let a = &w.neighbours.active;
+    assert!(
+        !a.valid && a.list.is_empty() && a.idx.is_empty(),
+        "the lattice bed's {} pairs were copied into {} active ones",
+        w.neighbours.pairs.len(),
+        a.list.len()
+    );
+    assert!(w.pair_contacts as f64 > 0.9 * w.neighbours.pairs.len() as f64);
+    // The same bed with every grain 2 % smaller: the gaps (2 % of a diameter, a fifth of
+    // the skin, twice the least margin) keep the pairs in the list and out of the active
+    // pairs.
+    let mut w = sealdem_sim::scene::bench::lattice_bed(2000);
+    for r in w.particles.radius.iter_mut() {
+        *r *= 0.98;
+    }
+    w.run_steps(3).unwrap();
+    let a = &w.neighbours.active;
+    assert!(a.valid, "the active pairs were not used");
+    assert!(
+        (a.list.len() as f64) < 0.1 * w.neighbours.pairs.len() as f64,
+        "{} of {} pairs active with every gap at a fifth of the skin",
+        a.list.len(),
+        w.neighbours.pairs.len()
+    );
+}

@@ -31,6 +31,11 @@ const MIN_STEPS_PER_REFRESH: f64 = 20.0;
 /// The widest margin used, in skins (beyond it the full list is evaluated).
 pub const MAX_MARGIN: f64 = 0.5;
 
+/// The largest share of the full list worth copying: where more of its pairs are within the
+/// margin (a bed packed to touching, as the lattice bench), the full list is evaluated until
+/// the next rebuild, and the copy's memory is not spent.
+pub const MAX_KEPT: f64 = 0.9;
+
 /// The active sublist of a [`PairList`].
 #[derive(Clone, Debug, Default)]
 pub struct ActivePairs {
@@ -52,6 +57,9 @@ pub struct ActivePairs {
     per_step: f64,
     /// False until the first refresh, and after every rebuild of the full list.
     pub valid: bool,
+    /// The last refresh found more than [`MAX_KEPT`] of the pairs within the margin: the
+    /// full list is used until the next rebuild.
+    full_until_rebuild: bool,
     /// Refreshes so far.
     pub refreshes: u64,
 }
@@ -61,6 +69,7 @@ impl ActivePairs {
     pub fn invalidate(&mut self) {
         self.valid = false;
         self.moved2 = None;
+        self.full_until_rebuild = false;
     }
 
     /// True if the list holds positions of `n` particles to measure moves from.
@@ -101,6 +110,9 @@ impl ActivePairs {
         skin: f64,
     ) -> bool {
         let measured = self.moved2.take();
+        if self.full_until_rebuild {
+            return false;
+        }
         if self.has_reference(p.len()) {
             let moved2 = measured.unwrap_or_else(|| {
                 par::map_ranges(p.len(), 1024, |_, r| {
@@ -125,19 +137,19 @@ impl ActivePairs {
             self.invalidate();
             return false;
         }
-        self.refresh(full, images, p, margin);
-        true
+        self.refresh(full, images, p, margin)
     }
 
     /// Rebuilds the active list from `full` with gap `margin`, clearing the history of the
-    /// pairs left out.
+    /// pairs left out. Returns false (and frees the list) where it would keep more than
+    /// [`MAX_KEPT`] of the pairs.
     fn refresh(
         &mut self,
         full: &mut PairList,
         images: &[crate::boundary::Image],
         p: &ParticleSet,
         margin: f64,
-    ) {
+    ) -> bool {
         let m = full.len();
         let n = p.len();
         // Which pairs stay: gap under the margin.
@@ -155,6 +167,16 @@ impl ActivePairs {
             })
             .collect()
         });
+        let kept = keep.iter().flatten().filter(|&&k| k).count();
+        if kept as f64 > MAX_KEPT * m as f64 {
+            *self = ActivePairs {
+                per_step: self.per_step,
+                refreshes: self.refreshes,
+                full_until_rebuild: true,
+                ..Default::default()
+            };
+            return false;
+        }
         // Position of each pair in the active list (the count of kept pairs before it).
         let mut pos_of: Vec<u32> = Vec::with_capacity(m + 1);
         self.idx.clear();
@@ -206,5 +228,6 @@ impl ActivePairs {
         self.margin = margin;
         self.valid = true;
         self.refreshes += 1;
+        true
     }
 }
