@@ -734,11 +734,11 @@ impl World {
             hist: full_hist,
             ..
         } = full;
-        let ((pa, pb, pimg), idx): ((&[u32], &[u32], &[u8]), Option<&[u32]>) = if use_active {
+        let (pa, pb, pimg, idx) = if use_active {
             let l = &active.list;
-            ((&l.a, &l.b, &l.img), Some(&active.idx[..]))
+            (&l.a[..], &l.b[..], &l.img[..], Some(&active.idx[..]))
         } else {
-            ((&full_a[..], &full_b[..], &full_img[..]), None)
+            (&full_a[..], &full_b[..], &full_img[..], None)
         };
         let n_eval = pa.len();
         if self.pair_out.len() != n_eval {
