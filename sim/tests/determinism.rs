@@ -218,6 +218,24 @@ fn run_with(
     })
 }
 
+/// Asserts two snapshots equal, naming the first vector entry or the scalars that differ
+/// (a whole snapshot is too long to print).
+fn assert_same(one: &Snapshot, other: &Snapshot, what: &str) {
+    let first = one
+        .vectors
+        .iter()
+        .zip(&other.vectors)
+        .position(|(a, b)| a != b);
+    assert!(
+        first.is_none(),
+        "{what}: vector entry {} of {} differs",
+        first.unwrap_or(0),
+        one.vectors.len()
+    );
+    assert_eq!(one.scalars, other.scalars, "{what}: scalars differ");
+    assert!(one == other, "{what}: the snapshots differ");
+}
+
 fn check(models: [RollingModel; 2]) {
     let t0 = std::time::Instant::now();
     let one = run(1, models);
@@ -253,21 +271,7 @@ fn check(models: [RollingModel; 2]) {
             one.builds, other.builds,
             "{models:?}: rebuild count differs with {threads} threads"
         );
-        let first = one
-            .vectors
-            .iter()
-            .zip(&other.vectors)
-            .position(|(a, b)| a != b);
-        assert!(
-            first.is_none(),
-            "{models:?}: vector entry {} differs with {threads} threads",
-            first.unwrap_or(0)
-        );
-        assert_eq!(
-            one.scalars, other.scalars,
-            "{models:?}: scalars differ with {threads} threads"
-        );
-        assert_eq!(one, other);
+        assert_same(&one, &other, &format!("{models:?} with {threads} threads"));
     }
 }
 
@@ -313,20 +317,10 @@ fn active_pairs_change_no_bit() {
             );
         }
         assert_eq!(full.id, got.id, "margin {margin}, {threads} threads: order");
-        let first = full
-            .vectors
-            .iter()
-            .zip(&got.vectors)
-            .position(|(a, b)| a != b);
-        assert!(
-            first.is_none(),
-            "margin {margin}, {threads} threads: vector entry {first:?} of {} differs from the full list's",
-            full.vectors.len()
+        assert_same(
+            &full,
+            &got,
+            &format!("margin {margin}, {threads} threads, against the full list"),
         );
-        assert_eq!(
-            full.scalars, got.scalars,
-            "margin {margin}, {threads} threads: scalars differ from the full list's"
-        );
-        assert!(full == got);
     }
 }
