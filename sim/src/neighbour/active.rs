@@ -82,11 +82,6 @@ impl ActivePairs {
         &self.x_ref
     }
 
-    /// The margin in use, metres (0 before the first refresh).
-    pub fn margin(&self) -> f64 {
-        self.margin
-    }
-
     /// Records, after the drift, the largest squared displacement since the refresh (if
     /// the list has a reference) and the largest displacement per step since the last
     /// rebuild (by [`NeighbourList::check_motion`](super::NeighbourList::check_motion)).
