@@ -109,17 +109,8 @@ impl ActivePairs {
             return false;
         }
         if self.has_reference(p.len()) {
-            let moved2 = measured.unwrap_or_else(|| {
-                par::map_ranges(p.len(), 1024, |_, r| {
-                    let mut m: f64 = 0.0;
-                    for i in r {
-                        m = m.max((p.pos[i] - self.x_ref[i]).length_squared());
-                    }
-                    m
-                })
-                .into_iter()
-                .fold(0.0, f64::max)
-            });
+            // Measured by `NeighbourList::check_motion` or `update_active`; if not, refresh.
+            let moved2 = measured.unwrap_or(f64::INFINITY);
             // A pair left out had a gap of at least the margin; it is still open while each
             // grain has moved less than half of it (a hair less, for the rounding of the
             // two sides).

@@ -160,6 +160,11 @@ impl NeighbourList {
             self.active.invalidate();
             return false;
         }
+        if self.active.has_reference(p.len()) && self.active.moved2.is_none() {
+            // Not measured by `check_motion` this step (the first pass, or a caller that
+            // moved grains itself): measure now.
+            self.active.moved2 = Some(self.max_moves(p, true).1);
+        }
         self.active
             .update(&mut self.pairs, &self.images.images, p, margin, self.skin)
     }
