@@ -926,6 +926,7 @@ impl World {
                 let mut hits: SmallVec<[(u16, WallHit); 4]> = SmallVec::new();
                 let mut mesh_hits: Vec<crate::geometry::mesh::MeshContact> = Vec::new();
                 let mut cand: Vec<u32> = Vec::new();
+                let mut old = WallContactList::new();
                 for k in 0..f_out.len() {
                     let i = start + k;
                     let (mut f, mut t) = if pairs.a_start[i] == pairs.a_start[i + 1]
@@ -1014,8 +1015,10 @@ impl World {
                             ws[k].clear();
                         }
                     } else {
-                        // The old contacts move to a stack copy; the list keeps its capacity.
-                        let old: SmallVec<[WallContact; 4]> = ws[k].drain(..).collect();
+                        // The old contacts move to `old`, the list gets the chunk's empty
+                        // spare (a swap: nothing is copied or allocated); `old` becomes the
+                        // spare afterwards.
+                        std::mem::swap(&mut old, &mut ws[k]);
                         let mi = mass[i];
                         let wi_i = omega[i];
                         for &(wi, h) in &hits {
@@ -1087,6 +1090,7 @@ impl World {
                                 hist,
                             });
                         }
+                        old.clear();
                     }
                     f_out[k] = f;
                     t_out[k] = t;
