@@ -1016,8 +1016,9 @@ impl World {
                         }
                     } else {
                         // The old contacts move to `old`, the list gets the chunk's empty
-                        // spare (a swap: nothing is copied or allocated); `old` becomes the
-                        // spare afterwards.
+                        // spare (a swap: nothing is copied); `old` becomes the spare
+                        // afterwards. The spare starts unallocated in each chunk, so the
+                        // chunk's first grain with wall contacts allocates once per step.
                         std::mem::swap(&mut old, &mut ws[k]);
                         let mi = mass[i];
                         let wi_i = omega[i];
