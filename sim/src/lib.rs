@@ -5,6 +5,7 @@
 
 pub mod boundary;
 pub mod contact;
+pub mod force_pass;
 pub mod geometry;
 pub mod integrate;
 pub mod material;

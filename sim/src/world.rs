@@ -9,9 +9,10 @@ use smallvec::SmallVec;
 
 use crate::boundary::Periodicity;
 use crate::contact::{
-    ConstantTorque, ContactHistory, ContactInput, ContactLaw, ContactOutput, Epsd, MixedRolling,
-    NoRolling, NormalClip, RollingLaw, WallContact, WallContactList,
+    ConstantTorque, ContactHistory, ContactInput, ContactLaw, Epsd, MixedRolling, NoRolling,
+    NormalClip, RollingLaw, WallContact, WallContactList,
 };
+use crate::force_pass::{PairPass, PairResult, lanes_available};
 use crate::geometry::{Pose, Shape, Wall, WallHit};
 use crate::integrate::{self, Check, GuardSettings, StabilityFailure, StabilityReport};
 use crate::material::{Interaction, Material, PairParams, PairTable, RollingModel};
@@ -164,6 +165,9 @@ pub struct World {
     pub wall_contacts: usize,
     /// Servo-controlled walls.
     pub servos: Vec<Servo>,
+    /// Evaluate the pairs four at a time where the CPU has AVX (the same bits as one at a
+    /// time; see [`crate::force_pass`]). True by default; false forces the scalar kernel.
+    pub lanes: bool,
     /// Grains removed as crushed so far, in the order they were crushed
     /// ([`GuardSettings::crush`](crate::integrate::guard::GuardSettings::crush)).
     pub crushed: Vec<CrushedGrain>,
@@ -220,13 +224,6 @@ pub struct CrushedGrain {
     pub time: f64,
     /// Its overlap, as a fraction of the smaller radius of the contact, when it was crushed.
     pub overlap_fraction: f64,
-}
-
-#[derive(Clone, Copy, Debug, Default)]
-struct PairResult {
-    force: Vec3,
-    torque_a: Vec3,
-    torque_b: Vec3,
 }
 
 /// Builder input: materials and the interaction table.
@@ -326,6 +323,7 @@ impl World {
             start_count: n,
             pending_removal: Vec::new(),
             pair_out: Vec::new(),
+            lanes: true,
             elastic_pairs: 0.0,
             prepared: false,
             failure: None,
@@ -745,90 +743,22 @@ impl World {
             self.pair_out.resize(n_eval, PairResult::default());
         }
         // Pass 1: one result per pair.
-        let images = &images.images;
-        let p = &self.particles;
-        let table = &self.table;
-        // Pairs `start..start + out.len()` of `list`; `hist` is the full list's history from
-        // index `hist_off` on.
-        let pass =
-            |start: usize, out: &mut [PairResult], hist: &mut [ContactHistory], hist_off: usize| {
-                let mut worst = 0.0f64;
-                let mut worst_k = 0usize;
-                let mut touching = 0usize;
-                let mut elastic = 0.0;
-                for k in 0..out.len() {
-                    let pk = start + k;
-                    let hk = match idx {
-                        Some(ix) => ix[pk] as usize - hist_off,
-                        None => k,
-                    };
-                    let a = pa[pk] as usize;
-                    let b = pb[pk] as usize;
-                    let img = pimg[pk];
-                    let (xb, vb, wb) = if img == 0 {
-                        (p.pos[b], p.vel[b], p.omega[b])
-                    } else {
-                        let im = &images[img as usize];
-                        (
-                            im.apply_point(p.pos[b]),
-                            im.apply_vector(p.vel[b]),
-                            im.apply_vector(p.omega[b]),
-                        )
-                    };
-                    let d = xb - p.pos[a];
-                    let ra = p.radius[a];
-                    let rb = p.radius[b];
-                    let sum = ra + rb;
-                    let d2 = d.length_squared();
-                    if d2 >= sum * sum {
-                        out[k] = PairResult::default();
-                        hist[hk] = ContactHistory::default();
-                        continue;
-                    }
-                    touching += 1;
-                    let dist = d2.sqrt();
-                    let n = d / dist;
-                    let overlap = sum - dist;
-                    let la = ra - 0.5 * overlap;
-                    let lb = rb - 0.5 * overlap;
-                    let wa = p.omega[a];
-                    let v_rel = (p.vel[a] + wa.cross(n * la)) - (vb + wb.cross(n * -lb));
-                    let ma = p.mass[a];
-                    let mb = p.mass[b];
-                    let inp = ContactInput {
-                        overlap,
-                        normal: n,
-                        v_rel,
-                        r_eff: ra * rb / sum,
-                        m_eff: ma * mb / (ma + mb),
-                        lever_i: la,
-                        lever_j: lb,
-                        omega_i: wa,
-                        omega_j: wb,
-                        roll_inertia_i: 1.0 / p.inv_inertia[a] + ma * la * la,
-                        roll_inertia_j: 1.0 / p.inv_inertia[b] + mb * lb * lb,
-                        dt,
-                    };
-                    let pp = table.pp(p.species[a], p.species[b]);
-                    let o: ContactOutput = law.compute(pp, &inp, &mut hist[hk]);
-                    out[k] = PairResult {
-                        force: o.force,
-                        torque_a: o.torque_i,
-                        torque_b: o.torque_j,
-                    };
-                    elastic += crate::contact::normal::hertz_energy(o.normal_elastic, overlap);
-                    let frac = overlap / ra.min(rb);
-                    if frac > worst {
-                        worst = frac;
-                        // The full list's index (the guard names the pair's grains by it).
-                        worst_k = match idx {
-                            Some(ix) => ix[pk] as usize,
-                            None => pk,
-                        };
-                    }
-                }
-                (worst, worst_k, touching, elastic)
-            };
+        let pass = PairPass {
+            a: pa,
+            b: pb,
+            img: pimg,
+            idx,
+            particles: &self.particles,
+            images: &images.images,
+            table: &self.table,
+            law,
+            dt,
+            lanes: self.lanes && lanes_available(),
+        };
+        let pass = |start: usize,
+                    out: &mut [PairResult],
+                    hist: &mut [ContactHistory],
+                    off: usize| { pass.run(start, out, hist, off) };
         let chunk_res = match idx {
             None => par::map_chunks2(
                 &mut self.pair_out,
@@ -859,13 +789,13 @@ impl World {
         let mut worst_k = 0;
         let mut touching = 0;
         let mut elastic = 0.0;
-        for (w, k, t, e) in chunk_res {
-            if w > worst {
-                worst = w;
-                worst_k = k;
+        for c in chunk_res {
+            if c.worst > worst {
+                worst = c.worst;
+                worst_k = c.worst_k;
             }
-            touching += t;
-            elastic += e;
+            touching += c.touching;
+            elastic += c.elastic;
         }
         self.pair_contacts = touching;
         // Pass 2: each particle gathers its pairs, then its wall contacts.
@@ -876,6 +806,7 @@ impl World {
             &self.neighbours.pairs
         };
         let mesh = &self.neighbours.mesh;
+        let table = &self.table;
         let out = &self.pair_out;
         let walls = &self.walls;
         let poses = &self.poses;

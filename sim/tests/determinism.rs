@@ -10,6 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sealdem_sim::Vec3;
 use sealdem_sim::boundary::Periodicity;
+use sealdem_sim::contact::NormalClip;
 use sealdem_sim::geometry::{Motion, Plane, Rotation, Shape, Wall};
 use sealdem_sim::material::{Interaction, Material, RollingModel};
 use sealdem_sim::particles::{Particle, ParticleSet};
@@ -38,7 +39,7 @@ fn materials(models: [RollingModel; 2]) -> MaterialSet {
     }
 }
 
-fn scene(models: [RollingModel; 2]) -> World {
+fn scene(models: [RollingModel; 2], clip: NormalClip) -> World {
     let mut rng = ChaCha8Rng::seed_from_u64(2024);
     // Large grains (0.9–1 mm) on a cubic lattice with small gaps, smaller ones (0.55–0.7 mm)
     // in the cube centres: polydisperse, dense, many pairs within the skin from the start.
@@ -106,6 +107,7 @@ fn scene(models: [RollingModel; 2]) -> World {
     let settings = Settings {
         dt: 0.2 * g.rayleigh_dt(0.55e-3),
         gravity: Vec3::new(0.0, 0.0, -9.81),
+        clip,
         ..Default::default()
     };
     World::new(ps, &mats, vec![floor], per, settings)
@@ -126,7 +128,19 @@ fn bits(v: Vec3) -> [u64; 3] {
 }
 
 fn run(threads: usize, models: [RollingModel; 2]) -> Snapshot {
-    run_with(threads, models, None, false).0
+    run_with(threads, models, &Options::default()).0
+}
+
+/// How [`run_with`] departs from the defaults.
+#[derive(Clone, Copy, Debug, Default)]
+struct Options {
+    /// The active pairs' margin, a fraction of the skin.
+    margin: Option<f64>,
+    /// Every grain's velocity and spin cut a thousandfold halfway.
+    calm: bool,
+    /// The scalar pair kernel instead of the four-lane one.
+    scalar: bool,
+    clip: NormalClip,
 }
 
 /// How a run used the active pairs: steps that evaluated them, refreshes, and the fewest
@@ -138,21 +152,17 @@ struct ActiveUse {
     fewest: Option<(usize, usize)>,
 }
 
-/// A run, with the active pairs' margin (a fraction of the skin) set if given; with `calm`,
-/// every grain's velocity and spin are cut a thousandfold halfway.
-fn run_with(
-    threads: usize,
-    models: [RollingModel; 2],
-    margin: Option<f64>,
-    calm: bool,
-) -> (Snapshot, ActiveUse) {
+/// A run on `threads` threads with the options `o`.
+fn run_with(threads: usize, models: [RollingModel; 2], o: &Options) -> (Snapshot, ActiveUse) {
+    let (margin, calm) = (o.margin, o.calm);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
         assert_eq!(rayon::current_num_threads(), threads);
-        let mut w = scene(models);
+        let mut w = scene(models, o.clip);
+        w.lanes = !o.scalar;
         if let Some(m) = margin {
             w.neighbours.active_margin = m;
         }
@@ -296,10 +306,15 @@ fn mixed_rolling_bed_is_bitwise_identical_for_1_2_4_threads() {
 #[test]
 fn active_pairs_change_no_bit() {
     let models = [RollingModel::ConstantTorque, RollingModel::Epsd];
-    let (full, unused) = run_with(1, models, Some(0.0), true);
+    let calm = |margin| Options {
+        margin: Some(margin),
+        calm: true,
+        ..Default::default()
+    };
+    let (full, unused) = run_with(1, models, &calm(0.0));
     assert_eq!(unused.steps, 0, "margin 0 must evaluate the full list");
     for (threads, margin) in [(1, 0.1), (2, 0.1), (1, 0.02), (2, 0.5)] {
-        let (got, used) = run_with(threads, models, Some(margin), true);
+        let (got, used) = run_with(threads, models, &calm(margin));
         eprintln!("margin {margin}, {threads} threads: {used:?} of {STEPS} steps");
         assert!(
             used.refreshes >= 3 && used.steps >= 20,
@@ -322,5 +337,42 @@ fn active_pairs_change_no_bit() {
             &got,
             &format!("margin {margin}, {threads} threads, against the full list"),
         );
+    }
+}
+
+/// The four-lane pair kernel (`World::lanes`, AVX) changes no bit against the scalar one:
+/// without rolling resistance, with both models mixed, with tension clipped, on the full
+/// list and on the active pairs, on one thread and on two.
+#[test]
+fn lane_kernel_changes_no_bit() {
+    if !sealdem_sim::force_pass::lanes_available() {
+        eprintln!("this CPU has no AVX: the lane kernel never runs here");
+        return;
+    }
+    let none = [RollingModel::None; 2];
+    let mixed = [RollingModel::ConstantTorque, RollingModel::Epsd];
+    let cases = [
+        (none, NormalClip::AllowAttractive, Some(0.0), 1),
+        (none, NormalClip::AllowAttractive, Some(0.1), 2),
+        (mixed, NormalClip::AllowAttractive, Some(0.1), 1),
+        (mixed, NormalClip::ClipAtZero, Some(0.0), 2),
+    ];
+    for (models, clip, margin, threads) in cases {
+        let o = Options {
+            margin,
+            calm: true,
+            clip,
+            ..Default::default()
+        };
+        let (scalar, _) = run_with(threads, models, &Options { scalar: true, ..o });
+        let (lanes, _) = run_with(threads, models, &o);
+        let what = format!("{models:?}, {clip:?}, margin {margin:?}, {threads} threads");
+        assert!(
+            scalar.scalars[scalar.scalars.len() - 2] > 300,
+            "{what}: too few touching pairs ({})",
+            scalar.scalars[scalar.scalars.len() - 2]
+        );
+        assert_eq!(scalar.id, lanes.id, "{what}: order");
+        assert_same(&scalar, &lanes, &format!("{what}: lanes against scalar"));
     }
 }

@@ -5,6 +5,8 @@
 //! ([`ContactOutput`]); per-contact memory lives in [`ContactHistory`], owned by the
 //! neighbour list (particle pairs) or by each particle's wall-contact list.
 
+#[cfg(target_arch = "x86_64")]
+pub mod lanes;
 pub mod normal;
 pub mod rolling;
 pub mod tangential;
