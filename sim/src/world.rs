@@ -806,6 +806,7 @@ impl World {
             &self.neighbours.pairs
         };
         let mesh = &self.neighbours.mesh;
+        let near = &self.neighbours.near_walls;
         let table = &self.table;
         let out = &self.pair_out;
         let walls = &self.walls;
@@ -840,6 +841,15 @@ impl World {
             }
         }
         let servo_dir = &servo_dir;
+        // The walls tested only for the grains listed near them (fixed then and now), and
+        // whether a grain with no candidates can skip the walls (its contact list was
+        // emptied at the rebuild).
+        let by_list: SmallVec<[bool; 8]> = (0..nw)
+            .map(|wi| near.listed.get(wi).copied().unwrap_or(false) && poses[wi].fixed)
+            .collect();
+        let skip_free =
+            near.all_listed && walls.iter().zip(&by_list).all(|(w, &l)| l || w.is_mesh());
+        let by_list = &by_list;
         let wall_res = par::map_chunks3(
             force,
             torque,
@@ -878,10 +888,24 @@ impl World {
                         continue;
                     }
                     // Wall contacts.
+                    let (mut c, ce) = near.range(i);
+                    if skip_free && c == ce && mesh.start.get(i) == mesh.start.get(i + 1) {
+                        // Near no wall since the rebuild, which emptied its contact list.
+                        debug_assert!(ws[k].is_empty());
+                        f_out[k] = f;
+                        t_out[k] = t;
+                        continue;
+                    }
                     hits.clear();
                     let xi = pos[i];
                     let ri = radius[i];
                     for (wi, w) in walls.iter().enumerate() {
+                        while c < ce && (near.wall[c] as usize) < wi {
+                            c += 1;
+                        }
+                        if by_list[wi] && !(c < ce && near.wall[c] as usize == wi) {
+                            continue;
+                        }
                         match &w.shape {
                             Shape::Mesh(_) => {}
                             _ => match w.analytic_contact(&poses[wi], xi, ri) {

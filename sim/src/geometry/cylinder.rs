@@ -37,6 +37,25 @@ impl Cylinder {
         }
     }
 
+    /// True if [`contact`](Self::contact) can return anything but `Ok(None)` for a sphere
+    /// of radius up to `reach` anywhere within `reach` of `x` along the axis: the axial
+    /// range is widened by `reach` on each side, so that a grain moving in over an end is
+    /// near before it arrives.
+    #[inline(always)]
+    pub fn near(&self, x: Vec3, reach: f64) -> bool {
+        let d = x - self.base;
+        let s = d.dot(self.axis);
+        if s < -reach || s > self.length + reach {
+            return false;
+        }
+        let rho = (d - self.axis * s).length();
+        let gap = match self.solid {
+            SolidSide::Outside => self.radius - rho,
+            SolidSide::Inside => rho - self.radius,
+        };
+        gap < reach
+    }
+
     /// Contact with a sphere (body frame); `Err(depth)` if the centre is in the solid.
     #[inline(always)]
     pub fn contact(&self, x: Vec3, r: f64) -> Result<Option<WallHit>, f64> {
@@ -78,6 +97,48 @@ impl Cylinder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// `near(x, r + m)` holds wherever a sphere of radius r within m of x touches the wall
+    /// or has its centre in the solid, over the ends too: the neighbour list's fixed-wall
+    /// candidates rely on it (a grain moves less than half a skin between rebuilds).
+    #[test]
+    fn near_is_conservative() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let axis = Vec3::new(0.3, -0.2, 1.0).normalize();
+        let base = Vec3::new(0.01, 0.02, -0.01);
+        let (mut hits, mut near_only) = (0, 0);
+        for solid in [SolidSide::Outside, SolidSide::Inside] {
+            let c = Cylinder::new(base, axis, 0.01, 0.02, solid);
+            for _ in 0..200_000 {
+                let x = base
+                    + Vec3::new(
+                        rng.random_range(-0.015..0.015),
+                        rng.random_range(-0.015..0.015),
+                        rng.random_range(-0.01..0.03),
+                    );
+                let (r, m) = (rng.random_range(1e-4..1e-3), rng.random_range(0.0..5e-4));
+                let dir = Vec3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                );
+                let moved = x + dir.normalize_or_zero() * m;
+                let near = c.near(x, r + m);
+                if !matches!(c.contact(moved, r), Ok(None)) {
+                    hits += 1;
+                    assert!(near, "{solid:?}: x {x}, r {r}, moved {m} to {moved}");
+                } else if near {
+                    near_only += 1;
+                }
+            }
+        }
+        // Both outcomes happened, and the test is not trivially `near` everywhere.
+        assert!(
+            hits > 1000 && near_only > 1000,
+            "{hits} hits, {near_only} near only"
+        );
+    }
 
     #[test]
     fn bore_and_rod() {

@@ -259,6 +259,19 @@ impl Wall {
         }
     }
 
+    /// True if an analytic wall could touch, or hold the centre of, a sphere of radius up
+    /// to `reach` whose centre is within `reach` of `x` (always true for a mesh, whose
+    /// candidates are its triangles). The neighbour list keeps the fixed walls near each
+    /// particle by this test.
+    pub fn near(&self, pose: &Pose, x: Vec3, reach: f64) -> bool {
+        let xb = pose.to_body(x);
+        match &self.shape {
+            Shape::Plane(p) => p.near(xb, reach),
+            Shape::Cylinder(c) => c.near(xb, reach),
+            Shape::Mesh(_) => true,
+        }
+    }
+
     /// Contacts of a sphere (world centre `x`, radius `r`) with an analytic wall.
     /// Meshes are handled by the caller through candidate lists.
     /// Returns `Err(depth)` when the centre is on the solid side (the particle escaped).

@@ -18,6 +18,14 @@ impl Plane {
         }
     }
 
+    /// True if a sphere of radius `reach` at `x` touches the plane or its centre is in the
+    /// solid: where [`contact`](Self::contact) can return anything but `Ok(None)` for a
+    /// sphere of radius up to `reach`.
+    #[inline(always)]
+    pub fn near(&self, x: Vec3, reach: f64) -> bool {
+        (x - self.point).dot(self.normal) < reach
+    }
+
     /// Contact with a sphere (body frame); `Err(depth)` if the centre is behind the plane.
     #[inline(always)]
     pub fn contact(&self, x: Vec3, r: f64) -> Result<Option<WallHit>, f64> {
@@ -40,6 +48,16 @@ impl Plane {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sphere that can reach the plane within `reach`, or whose centre is behind it, is
+    /// near; one beyond is not.
+    #[test]
+    fn near_plane() {
+        let p = Plane::new(Vec3::new(0.0, 0.0, 1.0), Vec3::Z);
+        assert!(p.near(Vec3::new(5.0, 0.0, 1.4), 0.5));
+        assert!(p.near(Vec3::new(0.0, 0.0, 0.2), 0.5));
+        assert!(!p.near(Vec3::new(0.0, 3.0, 1.5), 0.5));
+    }
 
     #[test]
     fn floor_contact() {

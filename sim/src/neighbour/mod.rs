@@ -79,6 +79,34 @@ pub struct MeshCandidates {
     pub fold: Vec<i16>,
 }
 
+/// The fixed analytic walls near each particle (CSR by particle, walls ascending): those
+/// within r + skin of it at the last rebuild ([`Wall::near`]). A fixed wall does not move,
+/// and until the next rebuild no grain moves half a skin, so no other grain can touch one.
+/// The force pass tests a listed wall only for the grains it is listed for; every other
+/// analytic wall (a moving or servo-driven one) it tests for every grain.
+#[derive(Clone, Debug, Default)]
+pub struct WallCandidates {
+    pub start: Vec<u32>,
+    pub wall: Vec<u16>,
+    /// Which walls were listed (analytic, with a fixed pose at the rebuild).
+    pub listed: Vec<bool>,
+    /// Every analytic wall was listed: then the rebuild emptied the wall-contact lists of
+    /// the grains with no candidate of either kind (they cannot touch a wall before the next
+    /// rebuild, and the first force pass would have emptied them anyway).
+    pub all_listed: bool,
+}
+
+impl WallCandidates {
+    /// The candidates of particle `i` (an empty range before the first rebuild).
+    #[inline(always)]
+    pub fn range(&self, i: usize) -> (usize, usize) {
+        match self.start.get(i + 1) {
+            Some(&e) => (self.start[i] as usize, e as usize),
+            None => (0, 0),
+        }
+    }
+}
+
 /// Why a list could not be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum NeighbourError {
@@ -124,6 +152,11 @@ pub struct NeighbourList {
     /// gives the same results to the last bit: it only changes the speed.
     pub active_margin: f64,
     pub mesh: MeshCandidates,
+    /// The fixed analytic walls near each particle, found at each rebuild while
+    /// `list_walls` is on (the default); off, the force pass tests every analytic wall for
+    /// every grain, which gives the same bits, slower (`near_walls_change_no_bit`).
+    pub near_walls: WallCandidates,
+    pub list_walls: bool,
     pub images: ImageTable,
     x_ref: Vec<Vec3>,
     t_ref: f64,
@@ -143,6 +176,8 @@ impl NeighbourList {
             active: ActivePairs::default(),
             active_margin: ACTIVE_MARGIN,
             mesh: MeshCandidates::default(),
+            near_walls: WallCandidates::default(),
+            list_walls: true,
             images: ImageTable::new(per),
             x_ref: Vec::new(),
             t_ref: 0.0,
@@ -651,6 +686,12 @@ impl NeighbourList {
                 self.mesh.start[i + 1] = self.mesh.tri.len() as u32;
             }
         }
+        // 11. Fixed analytic walls near each particle.
+        self.near_walls = if self.list_walls {
+            near_walls(p, walls, poses, skin, &self.mesh, wall_state)
+        } else {
+            WallCandidates::default()
+        };
         self.x_ref.resize(p.len(), Vec3::ZERO);
         par::map_chunks1(&mut self.x_ref, WRAP_CHUNK, |start, x| {
             x.copy_from_slice(&p.pos[start..start + x.len()]);
@@ -732,6 +773,64 @@ impl NeighbourList {
 /// Stable counting sort of `keys` (each below `n_keys`): the permutation that sorts them
 /// (the order `sort_by_key` would give, in linear time) and the start of each key's run
 /// (len `n_keys + 1`).
+/// The fixed analytic walls within r + skin of each particle ([`WallCandidates`]); empties
+/// the wall-contact lists of grains near no wall when every analytic wall is listed.
+fn near_walls(
+    p: &ParticleSet,
+    walls: &[Wall],
+    poses: &[Pose],
+    skin: f64,
+    mesh: &MeshCandidates,
+    wall_state: &mut [WallContactList],
+) -> WallCandidates {
+    let n = p.len();
+    let listed: Vec<bool> = walls
+        .iter()
+        .zip(poses)
+        .map(|(w, pose)| !w.is_mesh() && pose.fixed)
+        .collect();
+    let all_listed = walls.iter().zip(&listed).all(|(w, &l)| l || w.is_mesh());
+    let mut c = WallCandidates {
+        start: vec![0; n + 1],
+        wall: Vec::new(),
+        listed,
+        all_listed,
+    };
+    if !c.listed.iter().any(|&l| l) {
+        return c;
+    }
+    let listed = &c.listed;
+    let found = par::map_ranges(n, WRAP_CHUNK, |_, range| {
+        let mut out: Vec<(u32, u16)> = Vec::new();
+        for i in range {
+            let (x, reach) = (p.pos[i], p.radius[i] + skin);
+            for (wi, w) in walls.iter().enumerate() {
+                if listed[wi] && w.near(&poses[wi], x, reach) {
+                    out.push((i as u32, wi as u16));
+                }
+            }
+        }
+        out
+    });
+    for (i, wi) in found.into_iter().flatten() {
+        c.wall.push(wi);
+        c.start[i as usize + 1] += 1;
+    }
+    for i in 0..n {
+        c.start[i + 1] += c.start[i];
+    }
+    if all_listed {
+        let mesh_none = mesh.start.len() != n + 1;
+        for (i, ws) in wall_state.iter_mut().enumerate().take(n) {
+            let no_mesh = mesh_none || mesh.start[i] == mesh.start[i + 1];
+            if c.start[i] == c.start[i + 1] && no_mesh && !ws.is_empty() {
+                ws.clear();
+            }
+        }
+    }
+    c
+}
+
 fn counting_sort(keys: &[u32], n_keys: usize) -> (Vec<u32>, Vec<u32>) {
     let mut start = vec![0u32; n_keys + 1];
     for &c in keys {
