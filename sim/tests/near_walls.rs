@@ -1,8 +1,8 @@
 //! The fixed walls near each grain (`NeighbourList::near_walls`): testing a fixed wall only
 //! for the grains listed near it at the last rebuild changes no bit against testing every
-//! wall for every grain. The scene has a fixed floor, a fixed bore and a rotating rod (which
-//! is never listed), grains thrown about inside them, rebuilds with reordering, and
-//! contacts on each wall.
+//! wall for every grain. The scene has a floor, a bore and a rod, all fixed, grains thrown
+//! about between them, rebuilds with reordering, and contacts on each wall; and the same
+//! with the rod spinning, where nothing is listed.
 #![cfg(feature = "parallel")]
 
 use rand::{Rng, SeedableRng};
@@ -16,7 +16,7 @@ use sealdem_sim::world::{MaterialSet, Settings, World};
 
 const STEPS: u64 = 3000;
 
-fn scene() -> World {
+fn scene(spin: bool) -> World {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let grain = Material::from_shear("grain", 1e7, 0.3, 2500.0);
     let steel = Material::from_youngs("steel", 2e11, 0.3, 7800.0);
@@ -93,13 +93,17 @@ fn scene() -> World {
         )),
         0,
     )
-    .with_motion(Motion {
-        rotation: Some(Rotation {
-            origin: Vec3::ZERO,
-            axis: Vec3::Z,
-            omega: 100.0,
-        }),
-        translation: None,
+    .with_motion(if !spin {
+        Motion::default()
+    } else {
+        Motion {
+            rotation: Some(Rotation {
+                origin: Vec3::ZERO,
+                axis: Vec3::Z,
+                omega: if spin { 100.0 } else { 0.0 },
+            }),
+            translation: None,
+        }
     });
     let settings = Settings {
         dt: 0.2 * grain.rayleigh_dt(0.4e-3),
@@ -117,13 +121,13 @@ fn scene() -> World {
 
 /// Everything the run produces, as bits, with the contacts each wall had over the run and
 /// how many grains were listed near no wall at the end.
-fn run(threads: usize, list_walls: bool) -> (Vec<u64>, [u64; 3], u64, usize) {
+fn run(threads: usize, spin: bool, list_walls: bool) -> (Vec<u64>, [u64; 3], u64, usize) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
-        let mut w = scene();
+        let mut w = scene(spin);
         w.neighbours.list_walls = list_walls;
         let mut contacts = [0u64; 3];
         for _ in 0..STEPS {
@@ -153,30 +157,38 @@ fn run(threads: usize, list_walls: bool) -> (Vec<u64>, [u64; 3], u64, usize) {
 
 #[test]
 fn near_walls_change_no_bit() {
-    for threads in [1, 2] {
-        let (all, c_all, builds, free_all) = run(threads, false);
-        let (listed, c_listed, _, free) = run(threads, true);
+    for (threads, spin) in [(1, false), (2, false), (1, true)] {
+        let (all, c_all, builds, free_all) = run(threads, spin, false);
+        let (listed, c_listed, _, free) = run(threads, spin, true);
+        let what = format!("{threads} threads, rod spinning {spin}");
         eprintln!(
-            "{threads} threads: wall contacts over the run {c_listed:?}, {builds} builds, \
+            "{what}: wall contacts over the run {c_listed:?}, {builds} builds, \
              {free} of 1200 grains near no fixed wall at the end"
         );
         // The test means something only if every wall was touched, the list was rebuilt
-        // a few times, and the listing left most grains out.
+        // a few times, and the listing (with the rod fixed) left most grains out.
         assert!(
             c_all.iter().all(|&c| c > 2_000),
-            "too few wall contacts: {c_all:?}"
+            "{what}: too few wall contacts: {c_all:?}"
         );
-        assert!(builds >= 5, "only {builds} rebuilds");
+        assert!(builds >= 5, "{what}: only {builds} rebuilds");
         assert_eq!(
             free_all, 1200,
-            "with the listing off no grain has candidates"
+            "{what}: with the listing off no grain has candidates"
         );
-        assert!(free > 300, "only {free} grains near no fixed wall");
-        assert_eq!(c_all, c_listed, "{threads} threads: wall contacts differ");
+        if spin {
+            assert_eq!(free, 1200, "{what}: a moving wall, yet walls were listed");
+        } else {
+            assert!(
+                free > 300 && free < 1200,
+                "{what}: {free} grains near no fixed wall"
+            );
+        }
+        assert_eq!(c_all, c_listed, "{what}: wall contacts differ");
         let first = all.iter().zip(&listed).position(|(a, b)| a != b);
         assert!(
             first.is_none() && all.len() == listed.len(),
-            "{threads} threads: entry {first:?} of {} differs",
+            "{what}: entry {first:?} of {} differs",
             all.len()
         );
     }

@@ -82,8 +82,10 @@ pub struct MeshCandidates {
 /// The fixed analytic walls near each particle (CSR by particle, walls ascending): those
 /// within r + skin of it at the last rebuild ([`Wall::near`]). A fixed wall does not move,
 /// and until the next rebuild no grain moves half a skin, so no other grain can touch one.
-/// The force pass tests a listed wall only for the grains it is listed for; every other
-/// analytic wall (a moving or servo-driven one) it tests for every grain.
+/// The force pass tests a listed wall only for the grains it is listed for, and a grain
+/// with no candidate skips the walls altogether. The walls are listed only where every
+/// analytic wall is fixed (a bed on a floor, a box); with a moving or servo-driven one
+/// none is, and the force pass tests every analytic wall for every grain.
 #[derive(Clone, Debug, Default)]
 pub struct WallCandidates {
     pub start: Vec<u32>,
@@ -796,7 +798,12 @@ fn near_walls(
         listed,
         all_listed,
     };
-    if !c.listed.iter().any(|&l| l) {
+    // Listing pays only where it lets the grains near no wall skip the walls: with a
+    // moving analytic wall every grain tests that one anyway, and the listing cost the
+    // seal scene (a rotating bit, a servo piston) 4 % (BENCHMARKS.md).
+    if !all_listed || !c.listed.iter().any(|&l| l) {
+        c.listed.fill(false);
+        c.all_listed = false;
         return c;
     }
     let listed = &c.listed;
