@@ -848,7 +848,7 @@ impl World {
             .map(|wi| near.listed.get(wi).copied().unwrap_or(false) && poses[wi].fixed)
             .collect();
         let skip_free =
-            near.all_listed && walls.iter().zip(&by_list).all(|(w, &l)| l || w.is_mesh());
+            !near.listed.is_empty() && walls.iter().zip(&by_list).all(|(w, &l)| l || w.is_mesh());
         let by_list = &by_list;
         let wall_res = par::map_chunks3(
             force,

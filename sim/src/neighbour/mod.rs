@@ -90,12 +90,11 @@ pub struct MeshCandidates {
 pub struct WallCandidates {
     pub start: Vec<u32>,
     pub wall: Vec<u16>,
-    /// Which walls were listed (analytic, with a fixed pose at the rebuild).
+    /// Which walls were listed (analytic, with a fixed pose at the rebuild); empty when
+    /// none was. When they were, the rebuild emptied the wall-contact lists of the grains
+    /// with no candidate of either kind (they cannot touch a wall before the next rebuild,
+    /// and the first force pass would have emptied them anyway).
     pub listed: Vec<bool>,
-    /// Every analytic wall was listed: then the rebuild emptied the wall-contact lists of
-    /// the grains with no candidate of either kind (they cannot touch a wall before the next
-    /// rebuild, and the first force pass would have emptied them anyway).
-    pub all_listed: bool,
 }
 
 impl WallCandidates {
@@ -792,20 +791,17 @@ fn near_walls(
         .map(|(w, pose)| !w.is_mesh() && pose.fixed)
         .collect();
     let all_listed = walls.iter().zip(&listed).all(|(w, &l)| l || w.is_mesh());
+    // Listing pays only where it lets the grains near no wall skip the walls: with a
+    // moving analytic wall every grain tests that one anyway, and on the seal scene (a
+    // rotating bit, a servo piston) listing the fixed lid read 4 % slower (BENCHMARKS.md).
+    if !all_listed || !listed.iter().any(|&l| l) {
+        return WallCandidates::default();
+    }
     let mut c = WallCandidates {
         start: vec![0; n + 1],
         wall: Vec::new(),
         listed,
-        all_listed,
     };
-    // Listing pays only where it lets the grains near no wall skip the walls: with a
-    // moving analytic wall every grain tests that one anyway, and the listing cost the
-    // seal scene (a rotating bit, a servo piston) 4 % (BENCHMARKS.md).
-    if !all_listed || !c.listed.iter().any(|&l| l) {
-        c.listed.fill(false);
-        c.all_listed = false;
-        return c;
-    }
     let listed = &c.listed;
     let found = par::map_ranges(n, WRAP_CHUNK, |_, range| {
         let mut out: Vec<(u32, u16)> = Vec::new();
@@ -826,13 +822,11 @@ fn near_walls(
     for i in 0..n {
         c.start[i + 1] += c.start[i];
     }
-    if all_listed {
-        let mesh_none = mesh.start.len() != n + 1;
-        for (i, ws) in wall_state.iter_mut().enumerate().take(n) {
-            let no_mesh = mesh_none || mesh.start[i] == mesh.start[i + 1];
-            if c.start[i] == c.start[i + 1] && no_mesh && !ws.is_empty() {
-                ws.clear();
-            }
+    let mesh_none = mesh.start.len() != n + 1;
+    for (i, ws) in wall_state.iter_mut().enumerate().take(n) {
+        let no_mesh = mesh_none || mesh.start[i] == mesh.start[i + 1];
+        if c.start[i] == c.start[i + 1] && no_mesh && !ws.is_empty() {
+            ws.clear();
         }
     }
     c
