@@ -157,6 +157,7 @@ pub struct NeighbourList {
     /// `list_walls` is on (the default); off, the force pass tests every analytic wall for
     /// every grain, which gives the same bits, slower (`near_walls_change_no_bit`).
     pub near_walls: WallCandidates,
+    /// Find `near_walls` at each rebuild (true by default; false for the test that compares).
     pub list_walls: bool,
     pub images: ImageTable,
     x_ref: Vec<Vec3>,
@@ -771,9 +772,6 @@ impl NeighbourList {
     }
 }
 
-/// Stable counting sort of `keys` (each below `n_keys`): the permutation that sorts them
-/// (the order `sort_by_key` would give, in linear time) and the start of each key's run
-/// (len `n_keys + 1`).
 /// The fixed analytic walls within r + skin of each particle ([`WallCandidates`]); empties
 /// the wall-contact lists of grains near no wall when every analytic wall is listed.
 fn near_walls(
@@ -832,6 +830,9 @@ fn near_walls(
     c
 }
 
+/// Stable counting sort of `keys` (each below `n_keys`): the permutation that sorts them
+/// (the order `sort_by_key` would give, in linear time) and the start of each key's run
+/// (len `n_keys + 1`).
 fn counting_sort(keys: &[u32], n_keys: usize) -> (Vec<u32>, Vec<u32>) {
     let mut start = vec![0u32; n_keys + 1];
     for &c in keys {
