@@ -790,8 +790,9 @@ fn near_walls(
         .collect();
     let all_listed = walls.iter().zip(&listed).all(|(w, &l)| l || w.is_mesh());
     // Listing pays only where it lets the grains near no wall skip the walls: with a
-    // moving analytic wall every grain tests that one anyway, and on the seal scene (a
-    // rotating bit, a servo piston) listing the fixed lid read 4 % slower (BENCHMARKS.md).
+    // moving analytic wall every grain tests that one anyway. On the seal scene (a
+    // rotating bit, a servo piston) listing the fixed lid read 4 % slower in two paired
+    // rounds, about the noise of that spell (BENCHMARKS.md).
     if !all_listed || !listed.iter().any(|&l| l) {
         return WallCandidates::default();
     }
