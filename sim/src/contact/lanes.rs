@@ -5,8 +5,9 @@
 //! [`MindlinTangential`], and the force and lever torques of [`ContactLaw::compute`]. Each
 //! lane's result is therefore the scalar result to the last bit (additions, products,
 //! quotients and square roots are correctly rounded in both, and neither forms fused
-//! multiply-adds). The branches of the scalar laws become blends of both outcomes; a lane
-//! whose pair does not touch computes garbage that the caller discards.
+//! multiply-adds). The branches of the scalar laws become blends of both outcomes, except
+//! the Coulomb cap, which the group skips when none of its lanes slides; a lane whose pair
+//! does not touch computes garbage that the caller discards.
 //!
 //! The rolling laws stay scalar: the caller runs them per lane on what this returns.
 //! Everything here requires AVX; the caller checks the CPU once
@@ -342,10 +343,14 @@ pub fn hertz_mindlin4(p: &PairIn4, clip: NormalClip, dt: f64) -> PairOut4 {
     let cap = p.friction.mul(total.max_zero());
     let f2 = ft.dot(ft);
     let capped = f2.gt(cap.mul(cap));
-    let ft_capped = ft.scale(cap.div(f2.sqrt()));
-    ft = capped.select3(ft_capped, ft);
-    let reset = ft.neg().div(st);
-    dt_vec = capped.and(st.gt(zero)).select3(reset, dt_vec);
+    // The cap and the reset, only where a lane slides: a settled bed's contacts mostly
+    // stick, and these are four of the group's quotients and one of its roots.
+    if capped.bits() != 0 {
+        let ft_capped = ft.scale(cap.div(f2.sqrt()));
+        ft = capped.select3(ft_capped, ft);
+        let reset = ft.neg().div(st);
+        dt_vec = capped.and(st.gt(zero)).select3(reset, dt_vec);
+    }
     // ContactLaw::compute, before the rolling torques.
     let force = ft.sub(n.scale(total));
     let nxf = n.cross(ft);
