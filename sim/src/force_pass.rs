@@ -208,7 +208,7 @@ impl<R: RollingLaw> PairPass<'_, R> {
         hist_off: usize,
         sums: &mut PassSums,
     ) {
-        use crate::contact::lanes::{F4, PairIn4, V4, hertz_mindlin4};
+        use crate::contact::lanes::{F4, PairIn4, Reach4, V4, hertz_mindlin4};
         let p = self.particles;
         let n = out.len();
         let full = n - n % 4;
@@ -229,16 +229,30 @@ impl<R: RollingLaw> PairPass<'_, R> {
             let hk: [usize; 4] =
                 core::array::from_fn(|l| self.hist_index(pk0 + l, k0 + l, hist_off));
             // b as it is, or as its periodic images.
-            let (xb, vb, wb) = if self.img[pk0..pk0 + 4] == [0; 4] {
-                (v4(&p.pos, &b), v4(&p.vel, &b), v4(&p.omega, &b))
+            let plain = self.img[pk0..pk0 + 4] == [0; 4];
+            let xa = v4(&p.pos, &a);
+            let xb = if plain {
+                v4(&p.pos, &b)
+            } else {
+                V4::new(core::array::from_fn(|l| self.b_state(pk0 + l, b[l]).0))
+            };
+            let (ra, rb) = (f4(&p.radius, &a), f4(&p.radius, &b));
+            let reach = Reach4::new(xa, xb, ra, rb);
+            let touching = reach.touching.bits();
+            if touching == 0 {
+                // No lane touches (most groups of a dilute gas): nothing else is loaded.
+                for l in 0..4 {
+                    out[k0 + l] = PairResult::default();
+                    hist[hk[l]] = ContactHistory::default();
+                }
+                continue;
+            }
+            let (vb, wb) = if plain {
+                (v4(&p.vel, &b), v4(&p.omega, &b))
             } else {
                 let s: [(Vec3, Vec3, Vec3); 4] =
                     core::array::from_fn(|l| self.b_state(pk0 + l, b[l]));
-                (
-                    V4::new(s.map(|s| s.0)),
-                    V4::new(s.map(|s| s.1)),
-                    V4::new(s.map(|s| s.2)),
-                )
+                (V4::new(s.map(|s| s.1)), V4::new(s.map(|s| s.2)))
             };
             // One species (most scenes): one set of constants for every pair.
             let (pp, params) = if let [q] = &self.table.particle_particle[..] {
@@ -265,14 +279,12 @@ impl<R: RollingLaw> PairPass<'_, R> {
             };
             let th = |l: usize| hist[hk[l]].tangential;
             let inp = PairIn4 {
-                xa: v4(&p.pos, &a),
-                xb,
                 va: v4(&p.vel, &a),
                 vb,
                 wa: v4(&p.omega, &a),
                 wb,
-                ra: f4(&p.radius, &a),
-                rb: f4(&p.radius, &b),
+                ra,
+                rb,
                 ma: f4(&p.mass, &a),
                 mb: f4(&p.mass, &b),
                 hist: V4::new([th(0), th(1), th(2), th(3)]),
@@ -281,15 +293,7 @@ impl<R: RollingLaw> PairPass<'_, R> {
                 damp: params[2],
                 friction: params[3],
             };
-            let o = hertz_mindlin4(&inp, self.law.normal.clip, self.dt);
-            let touching = o.touching.bits();
-            if touching == 0 {
-                for l in 0..4 {
-                    out[k0 + l] = PairResult::default();
-                    hist[hk[l]] = ContactHistory::default();
-                }
-                continue;
-            }
+            let o = hertz_mindlin4(&reach, &inp, self.law.normal.clip, self.dt);
             let g = Group {
                 a,
                 b,

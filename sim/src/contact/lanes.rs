@@ -249,12 +249,10 @@ impl V4 {
     }
 }
 
-/// What the force pass knows of four pairs: both particles' state (b's already turned into
-/// its image near a) and the pairs' material constants.
+/// What the force pass knows of four pairs beyond their [`Reach4`]: both particles' state
+/// (b's already turned into its image near a) and the pairs' material constants.
 #[derive(Clone, Copy)]
 pub struct PairIn4 {
-    pub xa: V4,
-    pub xb: V4,
     pub va: V4,
     pub vb: V4,
     pub wa: V4,
@@ -300,16 +298,47 @@ pub struct PairOut4 {
     pub stiffness: F4,
 }
 
+/// The first part of the pass's geometry: the centres' offset and whether the spheres
+/// touch, made before the rest of the pairs' state is loaded, so that a group where no lane
+/// touches (most of a dilute gas's) loads and computes nothing more.
+#[derive(Clone, Copy)]
+pub struct Reach4 {
+    /// b's centre minus a's.
+    pub d: V4,
+    /// |d|² and r_a + r_b.
+    pub d2: F4,
+    pub sum: F4,
+    pub touching: M4,
+}
+
+impl Reach4 {
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn new(xa: V4, xb: V4, ra: F4, rb: F4) -> Reach4 {
+        let d = xb.sub(xa);
+        let sum = ra.add(rb);
+        let d2 = d.dot(d);
+        Reach4 {
+            d,
+            d2,
+            sum,
+            touching: d2.not_ge(sum.mul(sum)),
+        }
+    }
+}
+
 /// Four pairs: the geometry of the force pass, then Hertz–Mindlin. See the module notes.
 #[inline]
 #[target_feature(enable = "avx")]
-pub fn hertz_mindlin4(p: &PairIn4, clip: NormalClip, dt: f64) -> PairOut4 {
+pub fn hertz_mindlin4(g: &Reach4, p: &PairIn4, clip: NormalClip, dt: f64) -> PairOut4 {
     let zero = F4::splat(0.0);
-    // The pass's geometry.
-    let d = p.xb.sub(p.xa);
-    let sum = p.ra.add(p.rb);
-    let d2 = d.dot(d);
-    let touching = d2.not_ge(sum.mul(sum));
+    // The rest of the pass's geometry.
+    let Reach4 {
+        d,
+        d2,
+        sum,
+        touching,
+    } = *g;
     let dist = d2.sqrt();
     let n = d.div(dist);
     let overlap = sum.sub(dist);
