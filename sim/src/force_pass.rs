@@ -213,14 +213,7 @@ impl<R: RollingLaw> PairPass<'_, R> {
         let n = out.len();
         let full = n - n % 4;
         // Four entries of a particle array, by index.
-        let v4 = |f: &[Vec3], i: &[usize; 4]| {
-            let (a, b, c, d) = (f[i[0]], f[i[1]], f[i[2]], f[i[3]]);
-            V4 {
-                x: F4::new([a.x, b.x, c.x, d.x]),
-                y: F4::new([a.y, b.y, c.y, d.y]),
-                z: F4::new([a.z, b.z, c.z, d.z]),
-            }
-        };
+        let v4 = |f: &[Vec3], i: &[usize; 4]| V4::load([&f[i[0]], &f[i[1]], &f[i[2]], &f[i[3]]]);
         let f4 = |f: &[f64], i: &[usize; 4]| F4::new([f[i[0]], f[i[1]], f[i[2]], f[i[3]]]);
         for k0 in (0..full).step_by(4) {
             let pk0 = start + k0;
@@ -277,7 +270,7 @@ impl<R: RollingLaw> PairPass<'_, R> {
                 ];
                 (pp, params)
             };
-            let th = |l: usize| hist[hk[l]].tangential;
+            let th = |l: usize| &hist[hk[l]].tangential;
             let inp = PairIn4 {
                 va: v4(&p.vel, &a),
                 vb,
@@ -287,7 +280,7 @@ impl<R: RollingLaw> PairPass<'_, R> {
                 rb,
                 ma: f4(&p.mass, &a),
                 mb: f4(&p.mass, &b),
-                hist: V4::new([th(0), th(1), th(2), th(3)]),
+                hist: V4::load([th(0), th(1), th(2), th(3)]),
                 e_star: params[0],
                 g_star: params[1],
                 damp: params[2],

@@ -164,6 +164,36 @@ impl V4 {
             z: F4::new([v[0].z, v[1].z, v[2].z, v[3].z]),
         }
     }
+    /// Four vectors, transposed into lanes with 128-bit loads of their (x, y) and 64-bit
+    /// loads of their z: eleven instructions where element-wise loads and inserts took
+    /// about twenty. The same bits as [`V4::new`].
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub fn load(v: [&crate::math::Vec3; 4]) -> V4 {
+        // Vec3 is three f64 in a row (x, y, z): checked below at compile time.
+        const _: () = assert!(core::mem::size_of::<crate::math::Vec3>() == 24);
+        let f = v.map(|r| r as *const crate::math::Vec3 as *const f64);
+        // SAFETY: each pointer is to a live Vec3, so its first two f64 (16 bytes) and its
+        // third (at offset 16) are readable; the loads need no alignment.
+        unsafe {
+            let a = _mm256_insertf128_pd::<1>(
+                _mm256_castpd128_pd256(_mm_loadu_pd(f[0])),
+                _mm_loadu_pd(f[2]),
+            );
+            let b = _mm256_insertf128_pd::<1>(
+                _mm256_castpd128_pd256(_mm_loadu_pd(f[1])),
+                _mm_loadu_pd(f[3]),
+            );
+            let z01 = _mm_loadh_pd(_mm_load_sd(f[0].add(2)), f[1].add(2));
+            let z23 = _mm_loadh_pd(_mm_load_sd(f[2].add(2)), f[3].add(2));
+            V4 {
+                // a = [x0 y0 x2 y2], b = [x1 y1 x3 y3]; unpacking works within 128-bit halves.
+                x: F4(_mm256_unpacklo_pd(a, b)),
+                y: F4(_mm256_unpackhi_pd(a, b)),
+                z: F4(_mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(z01), z23)),
+            }
+        }
+    }
     /// The four vectors.
     #[inline]
     #[target_feature(enable = "avx")]
