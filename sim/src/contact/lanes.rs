@@ -164,13 +164,14 @@ impl V4 {
             z: F4::new([v[0].z, v[1].z, v[2].z, v[3].z]),
         }
     }
-    /// Four vectors, transposed into lanes with 128-bit loads of their (x, y) and 64-bit
-    /// loads of their z: eleven instructions where element-wise loads and inserts took
-    /// about twenty. The same bits as [`V4::new`].
+    /// Four vectors, transposed into lanes: four 128-bit loads of their (x, y), four 64-bit
+    /// loads of their z and five shuffles, where [`V4::new`] of the values made twelve
+    /// element loads and an insert for each. The same bits as [`V4::new`].
     #[inline]
     #[target_feature(enable = "avx")]
     pub fn load(v: [&crate::math::Vec3; 4]) -> V4 {
-        // Vec3 is three f64 in a row (x, y, z): checked below at compile time.
+        // Vec3 (glam's DVec3, `repr(C)`) is three f64 in a row, x, y, z; its size is
+        // checked here at compile time.
         const _: () = assert!(core::mem::size_of::<crate::math::Vec3>() == 24);
         let f = v.map(|r| r as *const crate::math::Vec3 as *const f64);
         // SAFETY: each pointer is to a live Vec3, so its first two f64 (16 bytes) and its
