@@ -165,8 +165,8 @@ impl V4 {
         }
     }
     /// Four vectors, transposed into lanes: four 128-bit loads of their (x, y), four 64-bit
-    /// loads of their z and five shuffles, where [`V4::new`] of the values made twelve
-    /// element loads and an insert for each. The same bits as [`V4::new`].
+    /// loads of their z and five shuffles, where [`V4::new`] of the values loads each of
+    /// the twelve on its own. The same bits as [`V4::new`].
     #[inline]
     #[target_feature(enable = "avx")]
     pub fn load(v: [&crate::math::Vec3; 4]) -> V4 {
