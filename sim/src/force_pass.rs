@@ -222,12 +222,12 @@ impl<R: RollingLaw> PairPass<'_, R> {
             let hk: [usize; 4] =
                 core::array::from_fn(|l| self.hist_index(pk0 + l, k0 + l, hist_off));
             // b as it is, or as its periodic images.
-            let plain = self.img[pk0..pk0 + 4] == [0; 4];
+            let imaged: Option<[(Vec3, Vec3, Vec3); 4]> = (self.img[pk0..pk0 + 4] != [0; 4])
+                .then(|| core::array::from_fn(|l| self.b_state(pk0 + l, b[l])));
             let xa = v4(&p.pos, &a);
-            let xb = if plain {
-                v4(&p.pos, &b)
-            } else {
-                V4::new(core::array::from_fn(|l| self.b_state(pk0 + l, b[l]).0))
+            let xb = match &imaged {
+                None => v4(&p.pos, &b),
+                Some(s) => V4::new(s.map(|s| s.0)),
             };
             let (ra, rb) = (f4(&p.radius, &a), f4(&p.radius, &b));
             let reach = Reach4::new(xa, xb, ra, rb);
@@ -240,12 +240,9 @@ impl<R: RollingLaw> PairPass<'_, R> {
                 }
                 continue;
             }
-            let (vb, wb) = if plain {
-                (v4(&p.vel, &b), v4(&p.omega, &b))
-            } else {
-                let s: [(Vec3, Vec3, Vec3); 4] =
-                    core::array::from_fn(|l| self.b_state(pk0 + l, b[l]));
-                (V4::new(s.map(|s| s.1)), V4::new(s.map(|s| s.2)))
+            let (vb, wb) = match &imaged {
+                None => (v4(&p.vel, &b), v4(&p.omega, &b)),
+                Some(s) => (V4::new(s.map(|s| s.1)), V4::new(s.map(|s| s.2))),
             };
             // One species (most scenes): one set of constants for every pair.
             let (pp, params) = if let [q] = &self.table.particle_particle[..] {
