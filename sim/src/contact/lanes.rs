@@ -300,10 +300,9 @@ pub struct PairIn4 {
     pub friction: F4,
 }
 
-/// The four results, valid in the lanes of `touching` only.
+/// The four results, valid only in the lanes that their [`Reach4`] marks touching.
 #[derive(Clone, Copy)]
 pub struct PairOut4 {
-    pub touching: M4,
     /// Force on a, and the torques of the tangential force on a and on b (the rolling
     /// torques are the caller's to add).
     pub force: V4,
@@ -364,12 +363,7 @@ impl Reach4 {
 pub fn hertz_mindlin4(g: &Reach4, p: &PairIn4, clip: NormalClip, dt: f64) -> PairOut4 {
     let zero = F4::splat(0.0);
     // The rest of the pass's geometry.
-    let Reach4 {
-        d,
-        d2,
-        sum,
-        touching,
-    } = *g;
+    let Reach4 { d, d2, sum, .. } = *g;
     let dist = d2.sqrt();
     let n = d.div(dist);
     let overlap = sum.sub(dist);
@@ -415,7 +409,6 @@ pub fn hertz_mindlin4(g: &Reach4, p: &PairIn4, clip: NormalClip, dt: f64) -> Pai
     let force = ft.sub(n.scale(total));
     let nxf = n.cross(ft);
     PairOut4 {
-        touching,
         force,
         torque_a: nxf.scale(la),
         torque_b: nxf.scale(lb),
