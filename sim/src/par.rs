@@ -147,6 +147,25 @@ where
     }
 }
 
+/// Runs `a` and `b`, on two threads if the pool has them, and returns both results (the
+/// same results either way: the two must not depend on each other).
+pub fn join<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    B: FnOnce() -> RB + Send,
+    RA: Send,
+    RB: Send,
+{
+    #[cfg(feature = "parallel")]
+    {
+        rayon::join(a, b)
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        (a(), b())
+    }
+}
+
 /// In-place inclusive prefix sum of `v` (`v[k] = v[0] + … + v[k]`), in fixed chunks: each
 /// chunk's own sums, then each chunk offset by the totals of those before it (integers: the
 /// same result as the sequential sum).

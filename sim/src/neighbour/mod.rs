@@ -398,167 +398,187 @@ impl NeighbourList {
         } else {
             keep.clone()
         };
-        let mut new_of_old = vec![u32::MAX; n_old];
-        for (new, &old) in order.iter().enumerate() {
-            new_of_old[old as usize] = new as u32;
-        }
         let identity =
             order.len() == n_old && order.iter().enumerate().all(|(k, &o)| k as u32 == o);
-        if !identity {
-            p.permute_with(&order, &mut self.scratch.permute);
-            if walls.is_empty() {
-                // No walls, no wall contacts (the gather clears them): nothing to move.
-                debug_assert!(wall_state.iter().all(|w| w.is_empty()));
-                wall_state.truncate(order.len());
-            } else {
-                let ws: Vec<WallContactList> = order
-                    .iter()
-                    .map(|&o| std::mem::take(&mut wall_state[o as usize]))
-                    .collect();
-                *wall_state = ws;
-            }
-        }
-        let n = p.len();
-        // 5. Old contacts with history, re-keyed to new indices and orientation.
-        let old = std::mem::take(&mut self.pairs);
-        let mut carried: Vec<(u32, u32, ContactHistory)> = Vec::new();
-        for k in 0..old.len() {
-            let h = old.hist[k];
-            if h.is_zero() {
-                continue;
-            }
-            let (ao, bo) = (old.a[k] as usize, old.b[k] as usize);
-            let (an, bn) = (new_of_old[ao], new_of_old[bo]);
-            if an == u32::MAX || bn == u32::MAX {
-                continue;
-            }
-            let im = &self.images.images[old.img[k] as usize];
-            let mut h = h;
-            let mut t_new = im.turn as i32;
-            if let Some(s) = per.sector {
-                if turn[ao] != 0 {
-                    h = h.rotated(&s.rotation(turn[ao] as i32));
+        // The index map beside the permutation (neither reads what the other writes).
+        let permute = &mut self.scratch.permute;
+        let (new_of_old, ()) = par::join(
+            || {
+                let mut new_of_old = vec![u32::MAX; n_old];
+                for (new, &old) in order.iter().enumerate() {
+                    new_of_old[old as usize] = new as u32;
                 }
-                t_new += turn[ao] as i32 - turn[bo] as i32;
-            }
-            if an < bn {
-                carried.push((an, bn, h));
-            } else {
-                // Seen from the other side: opposite sign, in the other particle's frame.
-                let rot = per.sector.map(|s| s.rotation(-t_new));
-                let h2 = match rot {
-                    Some(r) => h.rotated(&r),
-                    None => h,
-                };
-                carried.push((
-                    bn,
-                    an,
-                    ContactHistory {
-                        tangential: -h2.tangential,
-                        rolling: -h2.rolling,
-                    },
-                ));
-            }
-        }
-        drop(old);
-        // Keys are unique (one entry per pair), so an unstable sort gives the one order; it
-        // is linear on the already sorted list of a rebuild that kept the particle order.
-        carried.sort_unstable_by_key(|c| (c.0, c.1));
-        // 6. Entries (reals + ghosts) sorted by the cells of the search grid. The search grid
-        // has the finest cells (no smaller than the cut-off) that memory allows, so that the
-        // 27 cells around a particle hold few candidates even in a dilute gas; the coarser
-        // grid above only sets the particle order.
+                new_of_old
+            },
+            || {
+                if identity {
+                    return;
+                }
+                p.permute_with(&order, permute);
+                if walls.is_empty() {
+                    // No walls, no wall contacts (the gather clears them): nothing to move.
+                    debug_assert!(wall_state.iter().all(|w| w.is_empty()));
+                    wall_state.truncate(order.len());
+                } else {
+                    let ws: Vec<WallContactList> = order
+                        .iter()
+                        .map(|&o| std::mem::take(&mut wall_state[o as usize]))
+                        .collect();
+                    *wall_state = ws;
+                }
+            },
+        );
+        let n = p.len();
         let n_entries = n + ghosts.len();
+        let old = std::mem::take(&mut self.pairs);
         let sgrid = Grid::new(lo, hi, cutoff, SEARCH_CELLS_PER_ENTRY * n_entries);
         let scratch = &mut self.scratch;
-        scratch.cells.clear();
-        scratch.cells.resize(n_entries, 0);
-        {
-            let (pos, ghosts) = (&p.pos, &ghosts);
-            par::map_chunks1(&mut scratch.cells, WRAP_CHUNK, |start, cells| {
-                for (k, c) in cells.iter_mut().enumerate() {
-                    let e = start + k;
-                    *c = sgrid.cell_of(if e < n { pos[e] } else { ghosts[e - n].2 });
-                }
-            });
-        }
-        // Counting sort: each cell's count two slots on, whose prefix sums put each cell's
-        // start one slot on; those are the cursors the entries are placed at, which leaves
-        // each cell's start at its own slot (`cell_start[c]`, `cell_start[nc]` the total).
-        // The entries are placed in SCATTER_RANGES ranges of cells of about equal numbers of
-        // entries, each range its own contiguous part of `entries` (every range reads all
-        // keys and places its own, in ascending order within a cell: the same order on any
-        // number of threads).
-        let nc = sgrid.cells;
-        let cell_start = &mut scratch.cell_start;
-        cell_start.resize(nc + 2, 0);
-        par::map_chunks1(cell_start, SCAN_CHUNK, |_, c| c.fill(0));
-        for &c in &scratch.cells {
-            cell_start[c as usize + 2] += 1;
-        }
-        par::inclusive_scan(cell_start, SCAN_CHUNK);
-        scratch.entries.resize(n_entries, Entry::default());
-        {
-            // Before the placing, cell c starts at cell_start[c + 1].
-            let starts = &cell_start[1..];
-            // Non-decreasing: the starts are sorted and the thresholds grow; the last is nc.
-            let bounds: Vec<usize> = (0..=SCATTER_RANGES)
-                .map(|r| {
-                    if r == SCATTER_RANGES {
-                        nc
-                    } else {
-                        starts[..nc]
-                            .partition_point(|&s| (s as usize) * SCATTER_RANGES < r * n_entries)
-                    }
-                })
-                .collect();
-            let spans: Vec<(usize, usize, u32, usize)> = (0..SCATTER_RANGES)
-                .map(|r| {
-                    let (c0, c1) = (bounds[r], bounds[r + 1]);
-                    (c0, c1, starts[c0], (starts[c1] - starts[c0]) as usize)
-                })
-                .collect();
-            let mut tasks = Vec::with_capacity(SCATTER_RANGES);
-            let (mut ent, mut next): (&mut [Entry], &mut [u32]) =
-                (&mut scratch.entries, &mut cell_start[1..=nc]);
-            for &(c0, c1, base, len) in &spans {
-                let (e_here, e_rest) = std::mem::take(&mut ent).split_at_mut(len);
-                let (n_here, n_rest) = std::mem::take(&mut next).split_at_mut(c1 - c0);
-                tasks.push((c0, c1, base, e_here, n_here));
-                ent = e_rest;
-                next = n_rest;
-            }
-            let (cells, pos, rad, ghosts, new_of_old) =
-                (&scratch.cells, &p.pos, &p.radius, &ghosts, &new_of_old);
-            par::map_items(tasks, |_, (c0, c1, base, ents, next)| {
-                for (k, &c) in cells.iter().enumerate() {
-                    let c = c as usize;
-                    if c < c0 || c >= c1 {
+        let images = &self.images;
+        // Steps 5 and 6 side by side (5 reads the old list, 6 writes the search grid).
+        let (carried, ()) = par::join(
+            || {
+                // 5. Old contacts with history, re-keyed to new indices and orientation.
+                let mut carried: Vec<(u32, u32, ContactHistory)> = Vec::new();
+                for k in 0..old.len() {
+                    let h = old.hist[k];
+                    if h.is_zero() {
                         continue;
                     }
-                    let e = if k < n {
-                        Entry {
-                            x: pos[k],
-                            r: rad[k],
-                            real: k as u32,
-                            img: 0,
+                    let (ao, bo) = (old.a[k] as usize, old.b[k] as usize);
+                    let (an, bn) = (new_of_old[ao], new_of_old[bo]);
+                    if an == u32::MAX || bn == u32::MAX {
+                        continue;
+                    }
+                    let im = &images.images[old.img[k] as usize];
+                    let mut h = h;
+                    let mut t_new = im.turn as i32;
+                    if let Some(s) = per.sector {
+                        if turn[ao] != 0 {
+                            h = h.rotated(&s.rotation(turn[ao] as i32));
                         }
+                        t_new += turn[ao] as i32 - turn[bo] as i32;
+                    }
+                    if an < bn {
+                        carried.push((an, bn, h));
                     } else {
-                        let g = &ghosts[k - n];
-                        let real = new_of_old[g.0 as usize];
-                        Entry {
-                            x: g.2,
-                            r: rad[real as usize],
-                            real,
-                            img: g.1,
-                        }
-                    };
-                    let slot = &mut next[c - c0];
-                    ents[(*slot - base) as usize] = e;
-                    *slot += 1;
+                        // Seen from the other side: opposite sign, in the other particle's frame.
+                        let rot = per.sector.map(|s| s.rotation(-t_new));
+                        let h2 = match rot {
+                            Some(r) => h.rotated(&r),
+                            None => h,
+                        };
+                        carried.push((
+                            bn,
+                            an,
+                            ContactHistory {
+                                tangential: -h2.tangential,
+                                rolling: -h2.rolling,
+                            },
+                        ));
+                    }
                 }
-            });
-        }
+                drop(old);
+                // Keys are unique (one entry per pair), so an unstable sort gives the one order; it
+                // is linear on the already sorted list of a rebuild that kept the particle order.
+                carried.sort_unstable_by_key(|c| (c.0, c.1));
+                carried
+            },
+            || {
+                // 6. Entries (reals + ghosts) sorted by the cells of the search grid. The search grid
+                // has the finest cells (no smaller than the cut-off) that memory allows, so that the
+                // 27 cells around a particle hold few candidates even in a dilute gas; the coarser
+                // grid above only sets the particle order.
+                scratch.cells.clear();
+                scratch.cells.resize(n_entries, 0);
+                {
+                    let (pos, ghosts) = (&p.pos, &ghosts);
+                    par::map_chunks1(&mut scratch.cells, WRAP_CHUNK, |start, cells| {
+                        for (k, c) in cells.iter_mut().enumerate() {
+                            let e = start + k;
+                            *c = sgrid.cell_of(if e < n { pos[e] } else { ghosts[e - n].2 });
+                        }
+                    });
+                }
+                // Counting sort: each cell's count two slots on, whose prefix sums put each cell's
+                // start one slot on; those are the cursors the entries are placed at, which leaves
+                // each cell's start at its own slot (`cell_start[c]`, `cell_start[nc]` the total).
+                // The entries are placed in SCATTER_RANGES ranges of cells of about equal numbers of
+                // entries, each range its own contiguous part of `entries` (every range reads all
+                // keys and places its own, in ascending order within a cell: the same order on any
+                // number of threads).
+                let nc = sgrid.cells;
+                let cell_start = &mut scratch.cell_start;
+                cell_start.resize(nc + 2, 0);
+                par::map_chunks1(cell_start, SCAN_CHUNK, |_, c| c.fill(0));
+                for &c in &scratch.cells {
+                    cell_start[c as usize + 2] += 1;
+                }
+                par::inclusive_scan(cell_start, SCAN_CHUNK);
+                scratch.entries.resize(n_entries, Entry::default());
+                {
+                    // Before the placing, cell c starts at cell_start[c + 1].
+                    let starts = &cell_start[1..];
+                    // Non-decreasing: the starts are sorted and the thresholds grow; the last is nc.
+                    let bounds: Vec<usize> = (0..=SCATTER_RANGES)
+                        .map(|r| {
+                            if r == SCATTER_RANGES {
+                                nc
+                            } else {
+                                starts[..nc].partition_point(|&s| {
+                                    (s as usize) * SCATTER_RANGES < r * n_entries
+                                })
+                            }
+                        })
+                        .collect();
+                    let spans: Vec<(usize, usize, u32, usize)> = (0..SCATTER_RANGES)
+                        .map(|r| {
+                            let (c0, c1) = (bounds[r], bounds[r + 1]);
+                            (c0, c1, starts[c0], (starts[c1] - starts[c0]) as usize)
+                        })
+                        .collect();
+                    let mut tasks = Vec::with_capacity(SCATTER_RANGES);
+                    let (mut ent, mut next): (&mut [Entry], &mut [u32]) =
+                        (&mut scratch.entries, &mut cell_start[1..=nc]);
+                    for &(c0, c1, base, len) in &spans {
+                        let (e_here, e_rest) = std::mem::take(&mut ent).split_at_mut(len);
+                        let (n_here, n_rest) = std::mem::take(&mut next).split_at_mut(c1 - c0);
+                        tasks.push((c0, c1, base, e_here, n_here));
+                        ent = e_rest;
+                        next = n_rest;
+                    }
+                    let (cells, pos, rad, ghosts, new_of_old) =
+                        (&scratch.cells, &p.pos, &p.radius, &ghosts, &new_of_old);
+                    par::map_items(tasks, |_, (c0, c1, base, ents, next)| {
+                        for (k, &c) in cells.iter().enumerate() {
+                            let c = c as usize;
+                            if c < c0 || c >= c1 {
+                                continue;
+                            }
+                            let e = if k < n {
+                                Entry {
+                                    x: pos[k],
+                                    r: rad[k],
+                                    real: k as u32,
+                                    img: 0,
+                                }
+                            } else {
+                                let g = &ghosts[k - n];
+                                let real = new_of_old[g.0 as usize];
+                                Entry {
+                                    x: g.2,
+                                    r: rad[real as usize],
+                                    real,
+                                    img: g.1,
+                                }
+                            };
+                            let slot = &mut next[c - c0];
+                            ents[(*slot - base) as usize] = e;
+                            *slot += 1;
+                        }
+                    });
+                }
+            },
+        );
         let entries = &scratch.entries;
         let cell_start = &scratch.cell_start;
         // 7. Pair search, per particle, in fixed chunks. The three cells of a row along x
@@ -616,88 +636,177 @@ impl NeighbourList {
             }
             Ok(out)
         });
+        // The first error in chunk order is the one reported, as a sequential search would.
+        let found: Vec<Vec<(u32, u32, u8)>> = found.into_iter().collect::<Result<_, _>>()?;
+        // 8. The list and its carried history, each search chunk writing its own part: the
+        // chunks' pairs follow each other in (a, b) order, and `carried` (sorted the same
+        // way) splits at the chunks' first particles.
+        let total: usize = found.iter().map(Vec::len).sum();
         let mut list = PairList {
+            a: vec![0; total],
+            b: vec![0; total],
+            img: vec![0; total],
+            hist: vec![ContactHistory::default(); total],
             a_start: vec![0; n + 1],
             ..Default::default()
         };
-        for chunk in found {
-            for (a, b, img) in chunk? {
-                list.a.push(a);
-                list.b.push(b);
-                list.img.push(img);
-                list.a_start[a as usize + 1] += 1;
+        let n_carried: usize = {
+            let mut tasks = Vec::with_capacity(found.len());
+            let (mut a, mut b, mut img, mut hist) = (
+                &mut list.a[..],
+                &mut list.b[..],
+                &mut list.img[..],
+                &mut list.hist[..],
+            );
+            let mut a_next = &mut list.a_start[1..];
+            let mut base = 0;
+            for (c, pairs) in found.iter().enumerate() {
+                let first = c * PARTICLE_CHUNK;
+                let last = ((c + 1) * PARTICLE_CHUNK).min(n);
+                let len = pairs.len();
+                let (a_here, a_rest) = std::mem::take(&mut a).split_at_mut(len);
+                let (b_here, b_rest) = std::mem::take(&mut b).split_at_mut(len);
+                let (i_here, i_rest) = std::mem::take(&mut img).split_at_mut(len);
+                let (h_here, h_rest) = std::mem::take(&mut hist).split_at_mut(len);
+                let (s_here, s_rest) = std::mem::take(&mut a_next).split_at_mut(last - first);
+                let c0 = carried.partition_point(|h| (h.0 as usize) < first);
+                let c1 = carried.partition_point(|h| (h.0 as usize) < last);
+                tasks.push(ListPart {
+                    base,
+                    first,
+                    pairs,
+                    a: a_here,
+                    b: b_here,
+                    img: i_here,
+                    hist: h_here,
+                    a_next: s_here,
+                    carried: &carried[c0..c1],
+                });
+                (a, b, img, hist, a_next) = (a_rest, b_rest, i_rest, h_rest, s_rest);
+                base += len;
             }
-        }
-        for i in 0..n {
-            list.a_start[i + 1] += list.a_start[i];
-        }
-        // 8. Carry history (both sorted by (a, b)).
-        list.hist = vec![ContactHistory::default(); list.a.len()];
-        let mut c = 0;
-        let mut n_carried = 0;
-        for k in 0..list.a.len() {
-            let key = (list.a[k], list.b[k]);
-            while c < carried.len() && (carried[c].0, carried[c].1) < key {
-                c += 1;
-            }
-            if c < carried.len() && (carried[c].0, carried[c].1) == key {
-                list.hist[k] = carried[c].2;
-                n_carried += 1;
-            }
-        }
-        // 9. Pairs by b.
-        list.b_start = vec![0; n + 1];
-        for &b in &list.b {
-            list.b_start[b as usize + 1] += 1;
-        }
-        for i in 0..n {
-            list.b_start[i + 1] += list.b_start[i];
-        }
-        let mut fill = list.b_start.clone();
-        list.b_pairs = vec![0; list.b.len()];
-        for k in 0..list.b.len() {
-            let b = list.b[k] as usize;
-            list.b_pairs[fill[b] as usize] = k as u32;
-            fill[b] += 1;
-        }
-        self.pairs = list;
-        // 10. Mesh candidates.
-        self.mesh = MeshCandidates {
-            start: vec![0; n + 1],
-            ..Default::default()
-        };
-        let has_mesh = walls.iter().any(|w| w.is_mesh());
-        if has_mesh {
-            let mut tris = Vec::new();
-            for i in 0..n {
-                for (wi, w) in walls.iter().enumerate() {
-                    if let Shape::Mesh(m) = &w.shape {
-                        tris.clear();
-                        let xb = poses[wi].to_body(p.pos[i]);
-                        let k = w.fold_index(xb);
-                        let o = w.fold_origin();
-                        let xq = o + w.fold_rotation(-k) * (xb - o);
-                        m.triangles_near(xq, p.radius[i] + skin, &mut tris);
-                        for &t in &tris {
-                            self.mesh.wall.push(wi as u16);
-                            self.mesh.tri.push(t);
-                            self.mesh.fold.push(k as i16);
-                        }
+            par::map_items(tasks, |_, part| {
+                let ListPart {
+                    base,
+                    first,
+                    pairs,
+                    a,
+                    b,
+                    img,
+                    hist,
+                    a_next,
+                    carried,
+                } = part;
+                let mut c = 0;
+                let mut n_carried = 0;
+                for (k, &(pa, pb, pi)) in pairs.iter().enumerate() {
+                    (a[k], b[k], img[k]) = (pa, pb, pi);
+                    while c < carried.len() && (carried[c].0, carried[c].1) < (pa, pb) {
+                        c += 1;
+                    }
+                    if c < carried.len() && (carried[c].0, carried[c].1) == (pa, pb) {
+                        hist[k] = carried[c].2;
+                        n_carried += 1;
                     }
                 }
-                self.mesh.start[i + 1] = self.mesh.tri.len() as u32;
-            }
-        }
-        // 11. Fixed analytic walls near each particle.
-        self.near_walls = if self.list_walls {
-            near_walls(p, walls, poses, skin, &self.mesh, wall_state)
-        } else {
-            WallCandidates::default()
+                // a_start[i + 1]: the pairs whose a is at most i.
+                let mut k = 0;
+                for (j, s) in a_next.iter_mut().enumerate() {
+                    while k < pairs.len() && pairs[k].0 as usize <= first + j {
+                        k += 1;
+                    }
+                    *s = (base + k) as u32;
+                }
+                n_carried
+            })
+            .into_iter()
+            .sum()
         };
-        self.x_ref.resize(p.len(), Vec3::ZERO);
-        par::map_chunks1(&mut self.x_ref, WRAP_CHUNK, |start, x| {
-            x.copy_from_slice(&p.pos[start..start + x.len()]);
-        });
+        drop(found);
+        // Step 9 beside steps 10 and 11 and the reference positions (9 writes the list,
+        // they read the particles and walls).
+        let by_b = &mut list;
+        par::join(
+            || {
+                // 9. Pairs by b.
+                by_b.b_start = vec![0; n + 1];
+                for &b in &by_b.b {
+                    by_b.b_start[b as usize + 1] += 1;
+                }
+                for i in 0..n {
+                    by_b.b_start[i + 1] += by_b.b_start[i];
+                }
+                let mut fill = by_b.b_start.clone();
+                by_b.b_pairs = vec![0; by_b.b.len()];
+                for k in 0..by_b.b.len() {
+                    let b = by_b.b[k] as usize;
+                    by_b.b_pairs[fill[b] as usize] = k as u32;
+                    fill[b] += 1;
+                }
+            },
+            || {
+                // 10. Mesh candidates, in chunks of particles joined in order.
+                let has_mesh = walls.iter().any(|w| w.is_mesh());
+                self.mesh = if has_mesh {
+                    let found = par::map_ranges(n, WRAP_CHUNK, |_, range| {
+                        // `start` holds each particle's end within the chunk.
+                        let mut c = MeshCandidates::default();
+                        let mut tris = Vec::new();
+                        for i in range {
+                            for (wi, w) in walls.iter().enumerate() {
+                                if let Shape::Mesh(m) = &w.shape {
+                                    tris.clear();
+                                    let xb = poses[wi].to_body(p.pos[i]);
+                                    let k = w.fold_index(xb);
+                                    let o = w.fold_origin();
+                                    let xq = o + w.fold_rotation(-k) * (xb - o);
+                                    m.triangles_near(xq, p.radius[i] + skin, &mut tris);
+                                    for &t in &tris {
+                                        c.wall.push(wi as u16);
+                                        c.tri.push(t);
+                                        c.fold.push(k as i16);
+                                    }
+                                }
+                            }
+                            c.start.push(c.tri.len() as u32);
+                        }
+                        c
+                    });
+                    let total: usize = found.iter().map(|c| c.tri.len()).sum();
+                    let mut m = MeshCandidates {
+                        start: Vec::with_capacity(n + 1),
+                        wall: Vec::with_capacity(total),
+                        tri: Vec::with_capacity(total),
+                        fold: Vec::with_capacity(total),
+                    };
+                    m.start.push(0);
+                    for c in found {
+                        let base = m.tri.len() as u32;
+                        m.start.extend(c.start.iter().map(|&e| base + e));
+                        m.wall.extend_from_slice(&c.wall);
+                        m.tri.extend_from_slice(&c.tri);
+                        m.fold.extend_from_slice(&c.fold);
+                    }
+                    m
+                } else {
+                    MeshCandidates {
+                        start: vec![0; n + 1],
+                        ..Default::default()
+                    }
+                };
+                // 11. Fixed analytic walls near each particle.
+                self.near_walls = if self.list_walls {
+                    near_walls(p, walls, poses, skin, &self.mesh, wall_state)
+                } else {
+                    WallCandidates::default()
+                };
+                self.x_ref.resize(p.len(), Vec3::ZERO);
+                par::map_chunks1(&mut self.x_ref, WRAP_CHUNK, |start, x| {
+                    x.copy_from_slice(&p.pos[start..start + x.len()]);
+                });
+            },
+        );
+        self.pairs = list;
         self.t_ref = t;
         self.builds += 1;
         Ok(RebuildReport {
@@ -849,6 +958,22 @@ fn counting_sort(keys: &[u32], n_keys: usize) -> (Vec<u32>, Vec<u32>) {
         next[c as usize] += 1;
     }
     (perm, start)
+}
+
+/// One search chunk's part of a new pair list, filled by its own task: the chunk's pairs
+/// (from particle `first` on) go to `base..` of the list, with the history found for them
+/// in `carried` (the carried contacts whose `a` is in the chunk).
+struct ListPart<'a> {
+    base: usize,
+    first: usize,
+    pairs: &'a [(u32, u32, u8)],
+    a: &'a mut [u32],
+    b: &'a mut [u32],
+    img: &'a mut [u8],
+    hist: &'a mut [ContactHistory],
+    /// `a_start[first + 1..]` for the chunk's particles.
+    a_next: &'a mut [u32],
+    carried: &'a [(u32, u32, ContactHistory)],
 }
 
 /// One real particle or ghost image in the search grid.
