@@ -378,7 +378,27 @@ impl NeighbourList {
             hi = Vec3::ZERO;
         }
         let grid = Grid::new(lo, hi, cutoff, 2 * (keep.len() + ghosts.len()));
+        // The search grid of step 6, and its cells of the kept reals (by their index in
+        // `keep`) and of the ghosts: these do not depend on the order, so that they are
+        // found beside the reorder's sort.
+        let n_entries = keep.len() + ghosts.len();
+        let sgrid = Grid::new(lo, hi, cutoff, SEARCH_CELLS_PER_ENTRY * n_entries);
+        let search_cells = |cells: &mut Vec<u32>| {
+            cells.clear();
+            cells.resize(n_entries, 0);
+            let (pos, keep, ghosts) = (&p.pos, &keep, &ghosts);
+            par::map_chunks1(cells, WRAP_CHUNK, |start, cs| {
+                for (k, c) in cs.iter_mut().enumerate() {
+                    let e = start + k;
+                    *c = sgrid.cell_of(match keep.get(e) {
+                        Some(&i) => pos[i as usize],
+                        None => ghosts[e - keep.len()].2,
+                    });
+                }
+            });
+        };
         // 4. Reorder reals by cell.
+        let scratch = &mut self.scratch;
         let order: Vec<u32> = if self.reorder && self.builds % self.reorder_every.max(1) as u64 == 0
         {
             let mut cells = vec![0u32; keep.len()];
@@ -390,18 +410,24 @@ impl NeighbourList {
                     }
                 });
             }
-            counting_sort(&cells, grid.cells)
-                .0
-                .into_iter()
-                .map(|k| keep[k as usize])
-                .collect()
+            let (sorted, ()) = par::join(
+                || counting_sort(&cells, grid.cells).0,
+                || search_cells(&mut scratch.cells_by_keep),
+            );
+            // The reals' search cells in the new order, then the ghosts'.
+            par::gather_into(&scratch.cells_by_keep, &sorted, &mut scratch.cells);
+            scratch
+                .cells
+                .extend_from_slice(&scratch.cells_by_keep[keep.len()..]);
+            sorted.into_iter().map(|k| keep[k as usize]).collect()
         } else {
+            search_cells(&mut scratch.cells);
             keep.clone()
         };
         let identity =
             order.len() == n_old && order.iter().enumerate().all(|(k, &o)| k as u32 == o);
         // The index map beside the permutation (neither reads what the other writes).
-        let permute = &mut self.scratch.permute;
+        let permute = &mut scratch.permute;
         let (new_of_old, ()) = par::join(
             || {
                 let mut new_of_old = vec![u32::MAX; n_old];
@@ -429,10 +455,7 @@ impl NeighbourList {
             },
         );
         let n = p.len();
-        let n_entries = n + ghosts.len();
         let old = std::mem::take(&mut self.pairs);
-        let sgrid = Grid::new(lo, hi, cutoff, SEARCH_CELLS_PER_ENTRY * n_entries);
-        let scratch = &mut self.scratch;
         let images = &self.images;
         // Steps 5 and 6 side by side (5 reads the old list, 6 writes the search grid).
         let (carried, ()) = par::join(
@@ -461,7 +484,8 @@ impl NeighbourList {
                     if an < bn {
                         carried.push((an, bn, h));
                     } else {
-                        // Seen from the other side: opposite sign, in the other particle's frame.
+                        // Seen from the other side: opposite sign, in the other particle's
+                        // frame.
                         let rot = per.sector.map(|s| s.rotation(-t_new));
                         let h2 = match rot {
                             Some(r) => h.rotated(&r),
@@ -478,34 +502,24 @@ impl NeighbourList {
                     }
                 }
                 drop(old);
-                // Keys are unique (one entry per pair), so an unstable sort gives the one order; it
-                // is linear on the already sorted list of a rebuild that kept the particle order.
+                // Keys are unique (one entry per pair), so an unstable sort gives the one
+                // order; it is linear on the already sorted list of a rebuild that kept the
+                // particle order.
                 carried.sort_unstable_by_key(|c| (c.0, c.1));
                 carried
             },
             || {
-                // 6. Entries (reals + ghosts) sorted by the cells of the search grid. The search grid
-                // has the finest cells (no smaller than the cut-off) that memory allows, so that the
-                // 27 cells around a particle hold few candidates even in a dilute gas; the coarser
-                // grid above only sets the particle order.
-                scratch.cells.clear();
-                scratch.cells.resize(n_entries, 0);
-                {
-                    let (pos, ghosts) = (&p.pos, &ghosts);
-                    par::map_chunks1(&mut scratch.cells, WRAP_CHUNK, |start, cells| {
-                        for (k, c) in cells.iter_mut().enumerate() {
-                            let e = start + k;
-                            *c = sgrid.cell_of(if e < n { pos[e] } else { ghosts[e - n].2 });
-                        }
-                    });
-                }
-                // Counting sort: each cell's count two slots on, whose prefix sums put each cell's
-                // start one slot on; those are the cursors the entries are placed at, which leaves
-                // each cell's start at its own slot (`cell_start[c]`, `cell_start[nc]` the total).
-                // The entries are placed in SCATTER_RANGES ranges of cells of about equal numbers of
-                // entries, each range its own contiguous part of `entries` (every range reads all
-                // keys and places its own, in ascending order within a cell: the same order on any
-                // number of threads).
+                // 6. Entries (reals + ghosts) sorted by the cells of the search grid. The
+                // search grid has the finest cells (no smaller than the cut-off) that memory
+                // allows, so that the 27 cells around a particle hold few candidates even in a
+                // dilute gas; the coarser grid above only sets the particle order.
+                // Counting sort: each cell's count two slots on, whose prefix sums put each
+                // cell's start one slot on; those are the cursors the entries are placed at,
+                // which leaves each cell's start at its own slot (`cell_start[c]`,
+                // `cell_start[nc]` the total). The entries are placed in SCATTER_RANGES ranges
+                // of cells of about equal numbers of entries, each range its own contiguous
+                // part of `entries` (every range reads all keys and places its own, in
+                // ascending order within a cell: the same order on any number of threads).
                 let nc = sgrid.cells;
                 let cell_start = &mut scratch.cell_start;
                 cell_start.resize(nc + 2, 0);
@@ -518,7 +532,8 @@ impl NeighbourList {
                 {
                     // Before the placing, cell c starts at cell_start[c + 1].
                     let starts = &cell_start[1..];
-                    // Non-decreasing: the starts are sorted and the thresholds grow; the last is nc.
+                    // Non-decreasing: the starts are sorted and the thresholds grow; the last
+                    // is nc.
                     let bounds: Vec<usize> = (0..=SCATTER_RANGES)
                         .map(|r| {
                             if r == SCATTER_RANGES {
@@ -990,7 +1005,10 @@ struct Entry {
 #[derive(Clone, Debug, Default)]
 struct SearchScratch {
     permute: crate::particles::PermuteScratch,
+    /// The search grid's cell of each entry (the reals in the new order, then the ghosts).
     cells: Vec<u32>,
+    /// The same, the reals in the order of the kept old indices (before the reorder).
+    cells_by_keep: Vec<u32>,
     cell_start: Vec<u32>,
     entries: Vec<Entry>,
 }
