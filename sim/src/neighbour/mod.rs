@@ -310,24 +310,40 @@ impl NeighbourList {
                 }
             });
         } else if !per.is_none() {
+            // With a sector, a wrap may turn a particle across a seam: its position,
+            // velocity and spin in the chunks, then the few turned particles' wall contacts.
             turn = vec![0i8; n_old];
-            for i in 0..n_old {
-                let (x, _, k) = per.wrap(p.pos[i]);
-                p.pos[i] = x;
-                if k != 0 {
-                    let rot = per
-                        .sector
-                        .expect("a turn implies a sector")
-                        .rotation(k as i32);
-                    p.vel[i] = rot * p.vel[i];
-                    p.omega[i] = rot * p.omega[i];
-                    for c in wall_state[i].iter_mut() {
-                        c.hist = c.hist.rotated(&rot);
-                        c.point = per.sector.unwrap().origin
-                            + rot * (c.point - per.sector.unwrap().origin);
+            let turned = par::map_chunks3(
+                &mut p.pos,
+                &mut p.vel,
+                &mut p.omega,
+                WRAP_CHUNK,
+                |start, xs, vs, ws| {
+                    let mut out = Vec::new();
+                    for k in 0..xs.len() {
+                        let (x, _, t) = per.wrap(xs[k]);
+                        xs[k] = x;
+                        if t != 0 {
+                            let rot = per
+                                .sector
+                                .expect("a turn implies a sector")
+                                .rotation(t as i32);
+                            vs[k] = rot * vs[k];
+                            ws[k] = rot * ws[k];
+                            out.push((start + k, t));
+                        }
                     }
-                    turn[i] = k;
+                    out
+                },
+            );
+            for (i, k) in turned.into_iter().flatten() {
+                let s = per.sector.expect("a turn implies a sector");
+                let rot = s.rotation(k as i32);
+                for c in wall_state[i].iter_mut() {
+                    c.hist = c.hist.rotated(&rot);
+                    c.point = s.origin + rot * (c.point - s.origin);
                 }
+                turn[i] = k;
             }
         }
         // 2. Ghost images near periodic faces and seams (by old index).
