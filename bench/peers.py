@@ -14,6 +14,10 @@ bed, compared with LIGGGHTS's.
 
 Usage: bench/peers.py SEALDEM_BIN WORKDIR [--particles N] [--steps S] [--dilute-steps S]
        [--repeats R] [--no-lammps] [--no-mpi] [--cases dense,dilute] [--reuse-settled]
+       [--noise NOISE_BIN]
+With --noise (bench/noise.c, built by bench/peers.sh), the machine's own 1 -> 2 core scaling
+of a compute loop and of a memory sweep is read before every round, so that a round's
+figures can be set against what the machine allowed at the time.
 Prints the table (Markdown) at the end and writes WORKDIR/peers.json.
 """
 import argparse
@@ -293,6 +297,16 @@ def version_of(cmd, cwd):
     return out.splitlines()[0].strip() if out else "unknown"
 
 
+def noise_probe(exe):
+    """bench/noise.c's reading (JSON): 2.8 s of each loop, 4 MB per core."""
+    if not exe:
+        return None
+    r = subprocess.run([exe, "2.8", "4"], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"{exe} failed: {r.stderr.strip()}")
+    return json.loads(r.stdout)
+
+
 def dpkg_version(pkg):
     r = subprocess.run(["dpkg-query", "-W", "-f=${Version}", pkg], capture_output=True, text=True)
     return r.stdout.strip() or "not installed"
@@ -312,6 +326,8 @@ def main():
     ap.add_argument("--peer-skin", type=float, default=None,
                     help="the peers' neighbour skin in the timed steps, metres (default: "
                          "sealdem's, 0.2 x the largest radius; their settling always uses it)")
+    ap.add_argument("--noise", default=None,
+                    help="bench/noise.c's binary: read the machine's scaling before each round")
     ap.add_argument("--reuse-settled", action="store_true",
                     help="reuse the peers' settled beds from an earlier run in WORKDIR")
     a = ap.parse_args()
@@ -348,11 +364,15 @@ def main():
         # processes on a shared machine distort least.
         cpu_runs = {"sealdem 1": [], "liggghts 1": [], "lammps 1": []}
         loads = []
+        noise = []
         info = {}
         # 1. sealdem, which also writes the shared initial state.
         def sealdem_round(r):
             js = os.path.join(cw, f"sealdem-{r}.json")
             log = os.path.join(cw, f"sealdem-{r}.log")
+            probe = noise_probe(a.noise)
+            if probe:
+                noise.append((r, probe))
             loads.append(("sealdem", r, loadavg()))
             cmd = [sealdem, "bench", "--case", case, "--particles", str(a.particles),
                    "--steps", str(steps), "--threads", "1,2", "--json", "--export-data", data]
@@ -441,7 +461,8 @@ def main():
         med = {k: statistics.median(v) for k, v in runs.items() if v}
         cpu_med = {k: statistics.median(v) for k, v in cpu_runs.items() if v}
         res["cases"][case] = {"steps": steps, "runs": runs, "median": med, "info": info,
-                              "loads": loads, "cpu_runs": cpu_runs, "cpu_median": cpu_med}
+                              "loads": loads, "cpu_runs": cpu_runs, "cpu_median": cpu_med,
+                              "noise": noise}
         json.dump(res, open(os.path.join(w, "peers.json"), "w"), indent=1)
     report(res)
 
@@ -490,6 +511,19 @@ def report(res):
                 dc = 100 * (s["coordination"] / li["coordination"] - 1)
                 print(f"| {code} | {s['bed_height95_m'] * 1e3:.3f} | {dh:+.2f} % | {s['bed_mean_z_m'] * 1e3:.3f} | "
                       f"{s['coordination']:.3f} | {dc:+.2f} % |")
+        if c.get("noise"):
+            s1, s2 = c["runs"]["sealdem 1"], c["runs"]["sealdem 2"]
+            print("\nThe machine before each round (bench/noise.c, 2.8 s a loop, 4 MB per core; "
+                  "its own 1 -> 2 core scaling, median of 6 block pairs) against sealdem's "
+                  "2-thread / 1-thread ratio of that round:\n")
+            print("| round | compute loop | memory sweep (10th-90th pct) | one-core sweep GB/s | sealdem 2 / 1 |")
+            print("|---|---|---|---|---|")
+            for r, p in c["noise"]:
+                m = p["memory"]
+                ratio = f"{s2[r] / s1[r]:.2f}" if r < len(s1) and r < len(s2) else "-"
+                print(f"| {r} | {p['compute']['scaling']['median']:.2f} | {m['scaling']['median']:.2f} "
+                      f"({m['scaling']['p10']:.2f}-{m['scaling']['p90']:.2f}) | "
+                      f"{m['one_core']['median']:.1f} | {ratio} |")
         print("\nload average before each run: " + "; ".join(f"{n} r{r}: {l}" for n, r, l in c["loads"]))
 
 

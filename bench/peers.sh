@@ -25,6 +25,13 @@ if [ -z "$bin" ]; then
   bin="$CARGO_TARGET_DIR/release/sealdem"
 fi
 out="${PEERS_OUT:-out/peers}"
-python3 bench/peers.py "$bin" "$out" \
+mkdir -p "$out"
+# The machine's own scaling, read before every round (bench/noise.c; skipped without gcc).
+noise=()
+if command -v gcc >/dev/null; then
+  gcc -O3 -pthread bench/noise.c -o "$out/noise"
+  noise=(--noise "$out/noise")
+fi
+python3 bench/peers.py "$bin" "$out" "${noise[@]}" \
   --particles "${1:-20000}" --steps "${2:-1000}" --dilute-steps "${3:-2000}" \
   --repeats "${4:-3}" ${PEERS_OPTS:-}
