@@ -513,8 +513,9 @@ def report(res):
                       f"{s['coordination']:.3f} | {dc:+.2f} % |")
         if c.get("noise"):
             s1, s2 = c["runs"]["sealdem 1"], c["runs"]["sealdem 2"]
+            pairs = c["noise"][0][1]["memory"]["pairs"]
             print("\nThe machine before each round (bench/noise.c, 2.8 s a loop, 4 MB per core; "
-                  "its own 1 -> 2 core scaling, median of 6 block pairs) against sealdem's "
+                  f"its own 1 -> 2 core scaling, median of {pairs} block pairs) against sealdem's "
                   "2-thread / 1-thread ratio of that round:\n")
             print("| round | compute loop | memory sweep (10th-90th pct) | one-core sweep GB/s | sealdem 2 / 1 |")
             print("|---|---|---|---|---|")
@@ -524,6 +525,15 @@ def report(res):
                 print(f"| {r} | {p['compute']['scaling']['median']:.2f} | {m['scaling']['median']:.2f} "
                       f"({m['scaling']['p10']:.2f}-{m['scaling']['p90']:.2f}) | "
                       f"{m['one_core']['median']:.1f} | {ratio} |")
+            # sealdem's ratio in the rounds after a reading of the memory sweep of at least
+            # 1.85x, and after the others (BENCHMARKS.md pools these over runs).
+            split = {True: [], False: []}
+            for r, p in c["noise"]:
+                if r < len(s1) and r < len(s2):
+                    split[p["memory"]["scaling"]["median"] >= 1.85].append(s2[r] / s1[r])
+            print("\nsealdem 2 / 1, median: " + "; ".join(
+                f"{len(v)} rounds after a memory reading {'>=' if k else '<'} 1.85x: "
+                + (f"{statistics.median(v):.2f}" if v else "-") for k, v in split.items()))
         print("\nload average before each run: " + "; ".join(f"{n} r{r}: {l}" for n, r, l in c["loads"]))
 
 
