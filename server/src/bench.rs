@@ -76,9 +76,17 @@ fn time_steps(world: &mut World, steps: u64) -> anyhow::Result<(f64, f64, Option
     let cpu0 = pool_cpu_seconds();
     let t0 = Instant::now();
     sealdem_sim::par::keep_awake(|| -> anyhow::Result<()> {
-        for s in 0..steps {
-            world.step().map_err(|e| anyhow::anyhow!("{e}"))?;
-            if s % 10 == 0 {
+        // The contacts are counted after steps 1, 11, 21, …; between, the steps run in
+        // stretches (`run_steps` is the same bits as one step at a time, with one pass over
+        // the particles fewer per step).
+        let mut done = 0;
+        while done < steps {
+            let stretch = if done == 0 { 1 } else { 10.min(steps - done) };
+            world
+                .run_steps(stretch)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            done += stretch;
+            if (done - 1) % 10 == 0 {
                 contacts += (2 * world.pair_contacts + world.wall_contacts) as f64;
             }
         }

@@ -1,5 +1,5 @@
-//! Criterion benches: the Hertz–Mindlin contact kernel alone, and the neighbour-list
-//! rebuild on the dense bed.
+//! Criterion benches: the Hertz–Mindlin contact kernel alone, the neighbour-list rebuild on
+//! the dense bed, and the integration's loops over the dilute gas's particles.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sealdem_sim::Vec3;
@@ -83,5 +83,26 @@ fn neighbour_rebuild(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, contact_kernel, neighbour_rebuild);
+/// The integration's loops over 20,000 particles (the dilute gas after its first forces):
+/// the first half kick and drift alone, with the previous step's second half kick fused in
+/// (what `World::run_steps` does), and the second half kick alone.
+fn integration(c: &mut Criterion) {
+    let mut w = bench::dilute_gas(20_000, 1);
+    w.prepare().unwrap();
+    let (dt, g) = (w.settings.dt, w.settings.gravity);
+    let mut p = w.particles.clone();
+    // Tiny steps, so that thousands of iterations leave the gas where it was.
+    let tiny = dt * 1e-9;
+    c.bench_function("integrate_kick_drift_20k", |b| {
+        b.iter(|| black_box(sealdem_sim::integrate::kick_drift(&mut p, tiny, g, false)))
+    });
+    c.bench_function("integrate_kick_kick_drift_20k", |b| {
+        b.iter(|| black_box(sealdem_sim::integrate::kick_drift(&mut p, tiny, g, true)))
+    });
+    c.bench_function("integrate_kick_20k", |b| {
+        b.iter(|| black_box(sealdem_sim::integrate::kick(&mut p, tiny, g)))
+    });
+}
+
+criterion_group!(benches, contact_kernel, neighbour_rebuild, integration);
 criterion_main!(benches);

@@ -179,6 +179,8 @@ pub struct World {
     elastic_pairs: f64,
     prepared: bool,
     failure: Option<StabilityFailure>,
+    /// The last step left its second half kick to the next step ([`World::run_steps`]).
+    kick_pending: bool,
 }
 
 /// The sum of particle `i`'s pair results: its pairs as `a` in list order, then its pairs
@@ -327,6 +329,7 @@ impl World {
             elastic_pairs: 0.0,
             prepared: false,
             failure: None,
+            kick_pending: false,
         }
     }
 
@@ -547,6 +550,13 @@ impl World {
 
     /// Advances one time step.
     pub fn step(&mut self) -> Result<(), StabilityFailure> {
+        self.step_deferring(false)
+    }
+
+    /// One step; with `defer_kick`, its second half kick is left to the next step's drift
+    /// loop when no energy check is due (the caller must take that step next:
+    /// [`World::run_steps`]).
+    fn step_deferring(&mut self, defer_kick: bool) -> Result<(), StabilityFailure> {
         if let Some(f) = &self.failure {
             return Err(f.clone());
         }
@@ -554,8 +564,21 @@ impl World {
         let dt = self.settings.dt;
         let g = self.settings.gravity;
         let t0 = Instant::now();
-        let (worst_move, wi, bad) = integrate::kick_drift(&mut self.particles, dt, g);
+        let finish_kick = std::mem::take(&mut self.kick_pending);
+        let drift = integrate::kick_drift(&mut self.particles, dt, g, finish_kick);
         self.timers.integration_s += t0.elapsed().as_secs_f64();
+        if let Some(i) = drift.bad_kick {
+            // The previous step's half kick failed: reported as that step's, as `kick`
+            // would have (the step is not counted). The positions have drifted since.
+            return Err(self.fail(
+                Check::NonFinite,
+                Some(i),
+                f64::NAN,
+                0.0,
+                "velocity is not finite".into(),
+            ));
+        }
+        let (worst_move, wi, bad) = (drift.worst_move, drift.worst_i, drift.bad);
         // The drift has taken the state to t + dt: count the step now, so that a failure
         // found by the move and non-finite checks names the step being taken, as the
         // overlap, escape and energy checks (which run after this point) do.
@@ -626,6 +649,14 @@ impl World {
         if !self.servos.is_empty() {
             self.update_servos();
         }
+        let every = self.settings.guard.energy_every;
+        let energy_due = every > 0 && self.steps % every == 0;
+        if defer_kick && !energy_due {
+            // Nothing reads the velocities before the next step's drift, which does this
+            // half kick in its own loop (the same bits).
+            self.kick_pending = true;
+            return Ok(());
+        }
         let t0 = Instant::now();
         let bad = integrate::kick(&mut self.particles, dt, g);
         self.timers.integration_s += t0.elapsed().as_secs_f64();
@@ -638,18 +669,20 @@ impl World {
                 "velocity is not finite".into(),
             ));
         }
-        let every = self.settings.guard.energy_every;
-        if every > 0 && self.steps % every == 0 {
+        if energy_due {
             self.check_energy(false)?;
         }
         Ok(())
     }
 
-    /// Runs `n` steps (stops at the first failure).
+    /// Runs `n` steps (stops at the first failure). The same results as `n` calls of
+    /// [`World::step`], a little faster: each step but the last leaves its second half kick
+    /// to the next step's drift loop, one pass over the particles fewer per step.
     pub fn run_steps(&mut self, n: u64) -> Result<(), StabilityFailure> {
-        for _ in 0..n {
-            self.step()?;
+        for k in 0..n {
+            self.step_deferring(k + 1 < n)?;
         }
+        debug_assert!(!self.kick_pending);
         Ok(())
     }
 

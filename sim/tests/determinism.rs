@@ -141,6 +141,8 @@ struct Options {
     /// The scalar pair kernel instead of the four-lane one.
     scalar: bool,
     clip: NormalClip,
+    /// Steps taken `stretch` at a time by `World::run_steps` (0: one `step` at a time).
+    stretch: u64,
 }
 
 /// How a run used the active pairs: steps that evaluated them, refreshes, and the fewest
@@ -167,7 +169,29 @@ fn run_with(threads: usize, models: [RollingModel; 2], o: &Options) -> (Snapshot
             w.neighbours.active_margin = m;
         }
         let mut used = ActiveUse::default();
-        for k in 0..STEPS {
+        let mut k = 0;
+        while o.stretch > 0 && k < STEPS {
+            // Stretches end at the calming, and at the end.
+            let until = if calm && k < STEPS / 2 {
+                STEPS / 2
+            } else {
+                STEPS
+            };
+            let n = o.stretch.min(until - k);
+            w.run_steps(n).unwrap();
+            k += n;
+            if calm && k == STEPS / 2 {
+                for v in w
+                    .particles
+                    .vel
+                    .iter_mut()
+                    .chain(w.particles.omega.iter_mut())
+                {
+                    *v *= 1e-3;
+                }
+            }
+        }
+        for k in 0..if o.stretch > 0 { 0 } else { STEPS } {
             if calm && k == STEPS / 2 {
                 for v in w
                     .particles
@@ -374,5 +398,28 @@ fn lane_kernel_changes_no_bit() {
         );
         assert_eq!(scalar.id, lanes.id, "{what}: order");
         assert_same(&scalar, &lanes, &format!("{what}: lanes against scalar"));
+    }
+}
+
+/// `World::run_steps` leaves each step's second half kick to the next step's drift loop:
+/// the same bits as one `step` at a time, for stretches that do and do not end at the
+/// energy checks (every 50th step), on one thread and on two, with the calming halfway.
+#[test]
+fn run_steps_changes_no_bit() {
+    let models = [RollingModel::ConstantTorque, RollingModel::Epsd];
+    let base = Options {
+        margin: Some(0.1),
+        calm: true,
+        ..Default::default()
+    };
+    let one_by_one = run_with(1, models, &base).0;
+    for (threads, stretch) in [(1, 7), (2, 7), (1, 64), (2, 200)] {
+        let got = run_with(threads, models, &Options { stretch, ..base }).0;
+        assert_eq!(one_by_one.id, got.id, "stretch {stretch}: order");
+        assert_same(
+            &one_by_one,
+            &got,
+            &format!("stretches of {stretch} steps on {threads} threads"),
+        );
     }
 }

@@ -747,3 +747,60 @@ fn periodic_chute_under_tilted_gravity_does_not_trip() {
     assert!(mean_vx > 0.1, "mean downhill speed {mean_vx}");
     assert!(w.energy.worst_growth < 0.5 * w.settings.guard.energy_tolerance);
 }
+
+/// A force that overflows the half kick at the step two grains first touch (grains of
+/// next to no mass: F/m passes f64's largest value): one `step` at a time, the second half
+/// kick of that step fails; in `World::run_steps`, where that half kick is left to the
+/// next step's drift loop, the same failure is reported, naming the same step and grain.
+#[test]
+fn non_finite_in_a_deferred_half_kick_names_the_same_step() {
+    let r = 1.0;
+    let feather = Material::from_youngs("feather", 4.8e10, 0.2, 1e-300);
+    let mats = MaterialSet::simple(feather, steel(), it(0.5, 0.3));
+    let dt = 1e-3;
+    let make = || {
+        let mut ps = ParticleSet::new();
+        // 1 mm apart, closing at 200 m/s: 0.2 m (a fifth of a radius) in one step.
+        ps.push(
+            grain(Vec3::new(-r - 0.5e-3, 0.0, 0.0), Vec3::X * 100.0, r),
+            1e-300,
+        );
+        ps.push(
+            grain(Vec3::new(r + 0.5e-3, 0.0, 0.0), -Vec3::X * 100.0, r),
+            1e-300,
+        );
+        let settings = Settings {
+            dt,
+            gravity: Vec3::ZERO,
+            guard: GuardSettings {
+                max_overlap_fraction: f64::INFINITY,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        free(ps, &mats, settings)
+    };
+    let mut w = make();
+    assert!(w.particles.inv_mass[0] > 1e299 && w.particles.inv_inertia[0].is_finite());
+    let f = run_to_failure(&mut w, 20).expect("non-finite guard did not fire");
+    common_checks(&f, Check::NonFinite, dt);
+    assert!(
+        f.message.starts_with("velocity is not finite"),
+        "not the half kick's: {f}"
+    );
+    let every = GuardSettings::default().energy_every;
+    assert!(
+        f.step < 19 && f.step % every != 0,
+        "a step whose half kick run_steps would not defer: {f}"
+    );
+    let mut w = make();
+    let g = w
+        .run_steps(20)
+        .expect_err("non-finite guard did not fire in run_steps");
+    assert_eq!(
+        (g.check, g.step, g.particle, &g.message),
+        (f.check, f.step, f.particle, &f.message),
+        "{g} against {f}"
+    );
+    assert!(w.failure().is_some(), "the world does not keep the failure");
+}
