@@ -94,10 +94,18 @@ fn integration(c: &mut Criterion) {
     // Tiny steps, so that thousands of iterations leave the gas where it was.
     let tiny = dt * 1e-9;
     c.bench_function("integrate_kick_drift_20k", |b| {
-        b.iter(|| black_box(sealdem_sim::integrate::kick_drift(&mut p, tiny, g, false)))
+        b.iter(|| {
+            black_box(sealdem_sim::integrate::kick_drift(
+                &mut p, tiny, g, false, None, None,
+            ))
+        })
     });
     c.bench_function("integrate_kick_kick_drift_20k", |b| {
-        b.iter(|| black_box(sealdem_sim::integrate::kick_drift(&mut p, tiny, g, true)))
+        b.iter(|| {
+            black_box(sealdem_sim::integrate::kick_drift(
+                &mut p, tiny, g, true, None, None,
+            ))
+        })
     });
     c.bench_function("integrate_kick_20k", |b| {
         b.iter(|| black_box(sealdem_sim::integrate::kick(&mut p, tiny, g)))

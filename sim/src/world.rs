@@ -217,6 +217,45 @@ fn gather_pair_results(
     (f, t)
 }
 
+/// [`gather_pair_results`] for the particles `start..start + f_out.len()` at once: their
+/// sums set to zero, then each pair as `a` added to its particle in list order, then each
+/// as `b` in `b_pairs` order. Each particle's sum takes the same terms in the same order as
+/// there, so it has the same bits; but the loops run over the pairs, not the particles, so
+/// a dilute gas's grains without pairs cost a store each, not a test and a branch.
+fn scatter_pair_results(
+    pairs: &crate::neighbour::PairList,
+    out: &[PairResult],
+    images: &[crate::boundary::Image],
+    start: usize,
+    f_out: &mut [Vec3],
+    t_out: &mut [Vec3],
+) {
+    let end = start + f_out.len();
+    f_out.fill(Vec3::ZERO);
+    t_out.fill(Vec3::ZERO);
+    let (a0, a1) = (pairs.a_start[start] as usize, pairs.a_start[end] as usize);
+    for (&a, r) in pairs.a[a0..a1].iter().zip(&out[a0..a1]) {
+        let k = a as usize - start;
+        f_out[k] += r.force;
+        t_out[k] += r.torque_a;
+    }
+    let (b0, b1) = (pairs.b_start[start] as usize, pairs.b_start[end] as usize);
+    for &pk in &pairs.b_pairs[b0..b1] {
+        let pk = pk as usize;
+        let k = pairs.b[pk] as usize - start;
+        let r = &out[pk];
+        let img = pairs.img[pk];
+        if img == 0 {
+            f_out[k] -= r.force;
+            t_out[k] += r.torque_b;
+        } else {
+            let rot_t = images[img as usize].rot.transpose();
+            f_out[k] -= rot_t * r.force;
+            t_out[k] += rot_t * r.torque_b;
+        }
+    }
+}
+
 /// A grain removed as crushed: its stable id, mass, where and when.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CrushedGrain {
@@ -565,7 +604,9 @@ impl World {
         let g = self.settings.gravity;
         let t0 = Instant::now();
         let finish_kick = std::mem::take(&mut self.kick_pending);
-        let drift = integrate::kick_drift(&mut self.particles, dt, g, finish_kick);
+        let refs = self.neighbours.move_refs(self.particles.len());
+        let domain = self.settings.domain;
+        let drift = integrate::kick_drift(&mut self.particles, dt, g, finish_kick, refs, domain);
         self.timers.integration_s += t0.elapsed().as_secs_f64();
         if let Some(i) = drift.bad_kick {
             // The previous step's half kick failed: reported as that step's, as `kick`
@@ -620,7 +661,8 @@ impl World {
         }
         if let Some((lo, hi)) = self.settings.domain {
             let p = &self.particles;
-            if p.pos.iter().any(|x| x.cmplt(lo).any() || x.cmpgt(hi).any()) {
+            // The drift has looked for particles outside the box.
+            if drift.outside {
                 if remove.is_empty() {
                     remove = vec![false; p.len()];
                 }
@@ -638,10 +680,13 @@ impl World {
         if !remove.is_empty() {
             self.account_removed(&remove);
         }
+        // The rebuild test, from the displacements the drift measured (the particles have
+        // not moved since).
         if !remove.is_empty()
-            || self
-                .neighbours
-                .check_motion(&self.particles, &self.walls, self.time)
+            || match drift.moved2 {
+                Some((m, ma)) => self.neighbours.note_moves(m, ma, &self.walls, self.time),
+                None => true,
+            }
         {
             self.rebuild(&remove)?;
         }
@@ -897,6 +942,18 @@ impl World {
                 let mut worst_wi = 0usize;
                 let mut worst_wall = 0usize;
                 let mut elastic_w = 0.0;
+                if nw == 0 {
+                    // No walls (a periodic gas): the pairs' sums are the whole force.
+                    scatter_pair_results(pairs, out, images, start, f_out, t_out);
+                    for l in ws.iter_mut() {
+                        if !l.is_empty() {
+                            l.clear();
+                        }
+                    }
+                    return (
+                        loads, power, escape, worst_w, worst_wi, elastic_w, worst_wall,
+                    );
+                }
                 let mut hits: SmallVec<[(u16, WallHit); 4]> = SmallVec::new();
                 let mut mesh_hits: Vec<crate::geometry::mesh::MeshContact> = Vec::new();
                 let mut cand: Vec<u32> = Vec::new();
@@ -911,15 +968,6 @@ impl World {
                     } else {
                         gather_pair_results(pairs, out, images, i)
                     };
-                    if nw == 0 {
-                        // No walls (a periodic gas): the pairs' sums are the whole force.
-                        if !ws[k].is_empty() {
-                            ws[k].clear();
-                        }
-                        f_out[k] = f;
-                        t_out[k] = t;
-                        continue;
-                    }
                     // Wall contacts.
                     let (mut c, ce) = near.range(i);
                     if skip_free && c == ce && mesh.start.get(i) == mesh.start.get(i + 1) {

@@ -423,3 +423,58 @@ fn run_steps_changes_no_bit() {
         );
     }
 }
+
+/// A gas without walls gathers its pairs' results pair by pair (`scatter_pair_results`),
+/// not particle by particle: the same bits as the same gas with a plane far below it, which
+/// no grain reaches but which sends every grain through the per-particle gather and its
+/// wall loop; on one thread and on two.
+#[test]
+fn wall_less_gather_changes_no_bit() {
+    use sealdem_sim::scene::bench;
+    let run = |threads: usize, with_wall: bool| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let gas = bench::dilute_gas(6000, 11);
+            let walls = if with_wall {
+                let far = Plane::new(Vec3::new(0.0, 0.0, -1.0), Vec3::Z);
+                vec![Wall::new("far", Shape::Plane(far), 0)]
+            } else {
+                vec![]
+            };
+            let mut w = World::new(
+                gas.particles.clone(),
+                &bench::materials(),
+                walls,
+                gas.periodicity.clone(),
+                gas.settings.clone(),
+            );
+            let mut touching = 0;
+            for _ in 0..30 {
+                w.run_steps(10).unwrap();
+                touching += w.pair_contacts;
+            }
+            assert!(touching > 30, "too few touching pairs ({touching})");
+            assert!(w.neighbours.builds >= 4, "{} builds", w.neighbours.builds);
+            let p = &w.particles;
+            let mut v = Vec::new();
+            for field in [&p.pos, &p.vel, &p.omega, &p.force, &p.torque] {
+                v.extend(field.iter().map(|&x| bits(x)));
+            }
+            (p.id.clone(), v)
+        })
+    };
+    let walled = run(1, true);
+    for threads in [1, 2] {
+        let free = run(threads, false);
+        assert_eq!(walled.0, free.0, "{threads} threads: order");
+        let first = walled.1.iter().zip(&free.1).position(|(a, b)| a != b);
+        assert!(
+            first.is_none(),
+            "{threads} threads: vector entry {first:?} of {} differs",
+            free.1.len()
+        );
+    }
+}

@@ -51,7 +51,7 @@ pub struct ActivePairs {
     /// The margin the list was built with, metres.
     margin: f64,
     /// The largest squared displacement since the refresh, if measured since the last
-    /// pair pass ([`NeighbourList::check_motion`](super::NeighbourList::check_motion)).
+    /// pair pass ([`NeighbourList::note_moves`](super::NeighbourList::note_moves)).
     pub(super) moved2: Option<f64>,
     /// The largest displacement per step since the last rebuild, as last measured, metres.
     per_step: f64,
@@ -84,7 +84,7 @@ impl ActivePairs {
 
     /// Records, after the drift, the largest squared displacement since the refresh (if
     /// the list has a reference) and the largest displacement per step since the last
-    /// rebuild (by [`NeighbourList::check_motion`](super::NeighbourList::check_motion)).
+    /// rebuild (by [`NeighbourList::note_moves`](super::NeighbourList::note_moves)).
     pub(super) fn note_motion(&mut self, moved2: Option<f64>, per_step: f64) {
         self.moved2 = moved2;
         self.per_step = per_step;
@@ -109,7 +109,7 @@ impl ActivePairs {
             return false;
         }
         if self.has_reference(p.len()) {
-            // Measured by `NeighbourList::check_motion` or `update_active`; if not, refresh.
+            // Measured by `NeighbourList::note_moves` or `update_active`; if not, refresh.
             let moved2 = measured.unwrap_or(f64::INFINITY);
             // A pair left out had a gap of at least the margin; it is still open while each
             // grain has moved less than half of it (a hair less, for the rounding of the

@@ -162,10 +162,20 @@ pub struct NeighbourList {
     pub images: ImageTable,
     x_ref: Vec<Vec3>,
     t_ref: f64,
-    /// Drifts measured by [`check_motion`](Self::check_motion) since the last rebuild.
+    /// Drifts measured by [`note_moves`](Self::note_moves) since the last rebuild.
     drifts: u64,
     pub builds: u64,
     scratch: SearchScratch,
+}
+
+/// Reference positions to measure the particles' displacements from
+/// ([`NeighbourList::move_refs`]).
+#[derive(Clone, Copy)]
+pub struct MoveRefs<'a> {
+    /// Where the particles were at the last rebuild.
+    pub since_build: &'a [Vec3],
+    /// Where they were at the active pairs' last refresh, if the active pairs are in use.
+    pub since_refresh: Option<&'a [Vec3]>,
 }
 
 impl NeighbourList {
@@ -198,7 +208,7 @@ impl NeighbourList {
             return false;
         }
         if self.active.has_reference(p.len()) && self.active.moved2.is_none() {
-            // Not measured by `check_motion` this step (the first pass, or a caller that
+            // Not measured by the drift (`note_moves`) this step (the first pass, or a caller that
             // moved grains itself): measure now.
             self.active.moved2 = Some(self.max_moves(p, true).1);
         }
@@ -215,21 +225,39 @@ impl NeighbourList {
         self.rebuild_due(maxd2, walls, t)
     }
 
-    /// As [`needs_rebuild`](Self::needs_rebuild), and in the same sweep over the particles
-    /// measures how far they have moved since the active pairs' refresh, for the next
-    /// [`update_active`](Self::update_active).
-    pub fn check_motion(&mut self, p: &ParticleSet, walls: &[Wall], t: f64) -> bool {
-        if self.x_ref.len() != p.len() || self.builds == 0 {
-            return true;
+    /// The positions that [`note_moves`](Self::note_moves) wants displacements from, for
+    /// `n` particles: those of the last rebuild and, where the active pairs have them, of
+    /// their refresh. `None` where the list must be rebuilt anyway (never built, or built
+    /// for another number of particles).
+    pub fn move_refs(&self, n: usize) -> Option<MoveRefs<'_>> {
+        if self.x_ref.len() != n || self.builds == 0 {
+            return None;
         }
-        let with_active = self.active.has_reference(p.len());
-        let (maxd2, act2) = self.max_moves(p, with_active);
+        Some(MoveRefs {
+            since_build: &self.x_ref,
+            since_refresh: self
+                .active
+                .has_reference(n)
+                .then(|| self.active.reference()),
+        })
+    }
+
+    /// As [`needs_rebuild`](Self::needs_rebuild), from the largest squared displacements
+    /// from [`move_refs`](Self::move_refs) that the caller measured (the drift measures
+    /// them as it moves the particles: `integrate::kick_drift`), and records the one since
+    /// the active pairs' refresh for the next [`update_active`](Self::update_active).
+    /// `since_refresh2` must be given exactly where `move_refs` gave that reference.
+    pub fn note_moves(
+        &mut self,
+        since_build2: f64,
+        since_refresh2: Option<f64>,
+        walls: &[Wall],
+        t: f64,
+    ) -> bool {
         self.drifts += 1;
-        self.active.note_motion(
-            with_active.then_some(act2),
-            maxd2.sqrt() / self.drifts as f64,
-        );
-        self.rebuild_due(maxd2, walls, t)
+        self.active
+            .note_motion(since_refresh2, since_build2.sqrt() / self.drifts as f64);
+        self.rebuild_due(since_build2, walls, t)
     }
 
     /// The largest squared displacement since the rebuild, and (if `active`) since the
