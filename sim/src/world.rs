@@ -610,14 +610,9 @@ impl World {
         self.timers.integration_s += t0.elapsed().as_secs_f64();
         if let Some(i) = drift.bad_kick {
             // The previous step's half kick failed: reported as that step's, as `kick`
-            // would have (the step is not counted). The positions have drifted since.
-            return Err(self.fail(
-                Check::NonFinite,
-                Some(i),
-                f64::NAN,
-                0.0,
-                "velocity is not finite".into(),
-            ));
+            // would have (the step is not counted; the grain to blame is left undrifted,
+            // the others have drifted).
+            return Err(self.kick_failed(i));
         }
         let (worst_move, wi, bad) = (drift.worst_move, drift.worst_i, drift.bad);
         // The drift has taken the state to t + dt: count the step now, so that a failure
@@ -706,18 +701,24 @@ impl World {
         let bad = integrate::kick(&mut self.particles, dt, g);
         self.timers.integration_s += t0.elapsed().as_secs_f64();
         if let Some(i) = bad {
-            return Err(self.fail(
-                Check::NonFinite,
-                Some(i),
-                f64::NAN,
-                0.0,
-                "velocity is not finite".into(),
-            ));
+            return Err(self.kick_failed(i));
         }
         if energy_due {
             self.check_energy(false)?;
         }
         Ok(())
+    }
+
+    /// The failure of a step's second half kick: particle `i`'s velocity or spin is not
+    /// finite.
+    fn kick_failed(&mut self, i: usize) -> StabilityFailure {
+        self.fail(
+            Check::NonFinite,
+            Some(i),
+            f64::NAN,
+            0.0,
+            "velocity is not finite".into(),
+        )
     }
 
     /// Runs `n` steps (stops at the first failure). The same results as `n` calls of

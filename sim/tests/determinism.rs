@@ -154,6 +154,14 @@ struct ActiveUse {
     fewest: Option<(usize, usize)>,
 }
 
+/// Every grain's velocity and spin cut a thousandfold.
+fn calm_down(w: &mut World) {
+    let p = &mut w.particles;
+    for v in p.vel.iter_mut().chain(p.omega.iter_mut()) {
+        *v *= 1e-3;
+    }
+}
+
 /// A run on `threads` threads with the options `o`.
 fn run_with(threads: usize, models: [RollingModel; 2], o: &Options) -> (Snapshot, ActiveUse) {
     let (margin, calm) = (o.margin, o.calm);
@@ -181,26 +189,12 @@ fn run_with(threads: usize, models: [RollingModel; 2], o: &Options) -> (Snapshot
             w.run_steps(n).unwrap();
             k += n;
             if calm && k == STEPS / 2 {
-                for v in w
-                    .particles
-                    .vel
-                    .iter_mut()
-                    .chain(w.particles.omega.iter_mut())
-                {
-                    *v *= 1e-3;
-                }
+                calm_down(&mut w);
             }
         }
         for k in 0..if o.stretch > 0 { 0 } else { STEPS } {
             if calm && k == STEPS / 2 {
-                for v in w
-                    .particles
-                    .vel
-                    .iter_mut()
-                    .chain(w.particles.omega.iter_mut())
-                {
-                    *v *= 1e-3;
-                }
+                calm_down(&mut w);
             }
             w.step().unwrap();
             let a = &w.neighbours.active;
