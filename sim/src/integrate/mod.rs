@@ -55,20 +55,14 @@ pub fn kick_drift(
         None => (&[][..], &[][..]),
     };
     let (finish, by_refresh) = (finish_kick, refs.is_some_and(|r| r.since_refresh.is_some()));
-    let mut rep = match (finish, refs.is_some(), by_refresh) {
+    match (finish, refs.is_some(), by_refresh) {
         (false, false, _) => kick_drift_with::<false, 0>(p, dt, gravity, xr, xa, domain),
         (false, true, false) => kick_drift_with::<false, 1>(p, dt, gravity, xr, xa, domain),
         (false, true, true) => kick_drift_with::<false, 2>(p, dt, gravity, xr, xa, domain),
         (true, false, _) => kick_drift_with::<true, 0>(p, dt, gravity, xr, xa, domain),
         (true, true, false) => kick_drift_with::<true, 1>(p, dt, gravity, xr, xa, domain),
         (true, true, true) => kick_drift_with::<true, 2>(p, dt, gravity, xr, xa, domain),
-    };
-    if refs.is_none() {
-        rep.moved2 = None;
-    } else if !by_refresh {
-        rep.moved2 = rep.moved2.map(|(m, _)| (m, None));
     }
-    rep
 }
 
 /// [`kick_drift`]'s loop; `REFS` is how many reference positions it measures from (0, 1:
@@ -183,31 +177,34 @@ fn kick_drift_with<const FINISH: bool, const REFS: u8>(
         // Over the positions just written, still in cache.
         let outside =
             domain.is_some_and(|(lo, hi)| x.iter().any(|x| x.cmplt(lo).any() || x.cmpgt(hi).any()));
-        DriftReport {
+        let chunk = DriftReport {
             worst_move: worst.sqrt(),
             worst_i,
             bad,
             bad_kick,
-            moved2: Some((m, Some(ma))),
+            moved2: None,
             outside,
-        }
+        };
+        (chunk, (m, ma))
     });
-    let mut rep = DriftReport {
-        moved2: Some((0.0, Some(0.0))),
-        ..Default::default()
-    };
-    for r in res {
+    let mut rep = DriftReport::default();
+    let (mut m, mut ma) = (0.0f64, 0.0f64);
+    for (r, (cm, cma)) in res {
         if r.worst_move > rep.worst_move {
             rep.worst_move = r.worst_move;
             rep.worst_i = r.worst_i;
         }
         rep.bad = rep.bad.or(r.bad);
         rep.bad_kick = rep.bad_kick.or(r.bad_kick);
-        let (m, ma) = rep.moved2.unwrap();
-        let (cm, cma) = r.moved2.unwrap();
-        rep.moved2 = Some((m.max(cm), Some(ma.unwrap().max(cma.unwrap()))));
+        m = m.max(cm);
+        ma = ma.max(cma);
         rep.outside |= r.outside;
     }
+    rep.moved2 = match REFS {
+        0 => None,
+        1 => Some((m, None)),
+        _ => Some((m, Some(ma))),
+    };
     rep
 }
 
